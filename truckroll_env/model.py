@@ -247,10 +247,10 @@ class TruckModel:
                 c[idx[name]] += value
             return c, d1, np.zeros(nu) if d2 is None else d2
 
-        F_zf, F_zr = veh.static_axle_loads
+        lift_f, lift_r = veh.liftoff_axle_roll  # R = k_t phi_u / (l_w F_z) = phi_u / lift-off roll
         out = {name: row({name: 1.0}) for name in self.state_names}
-        out["R_f"] = row({"phi_uf": veh.k_tf / (veh.l_w * F_zf)})
-        out["R_r"] = row({"phi_ur": veh.k_tr / (veh.l_w * F_zr)})
+        out["R_f"] = row({"phi_uf": 1.0 / lift_f})
+        out["R_r"] = row({"phi_ur": 1.0 / lift_r})
         # a_y = v (beta' + psi_dot), beta' from the first row of the state equation
         c_ay = self.speed * (self.A[0] + np.eye(n)[idx["psi_dot"]])
         out["a_y"] = (c_ay, self.speed * float(self.B1[0, 0]), self.speed * self.B2[0].copy())

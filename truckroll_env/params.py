@@ -111,6 +111,9 @@ class VehicleParams(_Params):
     k_tf: float = _param(2060e3, "N m/rad", _SUT)
     k_tr: float = _param(3337e3, "N m/rad", _SUT)
     g: float = _param(GRAVITY, "m/s^2", "standard gravity")
+    susp_roll_max: float = _param(
+        6.0 * math.pi / 180.0, "rad", "assumed bump-stop limit of |phi - phi_u| per axle"
+    )
 
     @classmethod
     def single_unit_truck(cls) -> VehicleParams:
@@ -135,6 +138,12 @@ class VehicleParams(_Params):
             self.g * (self.m_s * self.l_r / L + self.m_uf),
             self.g * (self.m_s * self.l_f / L + self.m_ur),
         )
+
+    @property
+    def liftoff_axle_roll(self) -> tuple[float, float]:
+        """Axle roll at wheel lift-off, ``l_w F_z / k_t`` per axle ``(front, rear)`` (rad)."""
+        F_zf, F_zr = self.static_axle_loads
+        return self.l_w * F_zf / self.k_tf, self.l_w * F_zr / self.k_tr
 
     @property
     def understeer_gradient(self) -> float:

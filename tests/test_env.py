@@ -1,0 +1,323 @@
+"""TruckRoll-v0: Gymnasium and SB3 conventions, physics against the model, limits, reward."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+import truckroll_env
+from truckroll_env.env import TruckRollEnv
+from truckroll_env.model import TruckModel, simulate
+from truckroll_env.params import ActuatorParams, VehicleParams
+from truckroll_env.reward import COST_TERMS, RewardWeights
+from truckroll_env.simulation import OBS_BOUND, RandomizationRanges, build_plant
+from truckroll_env.units import DEG, KMH
+
+DLC_80 = {"manoeuvre": "dlc", "speed_kmh": 80, "target_peak_load_transfer": 0.8}
+MODES = [(a, o) for a in ("independent", "antisymmetric") for o in ("state", "sensors")]
+
+
+def run_episode(env: gym.Env, policy, seed: int = 0, options: dict | None = None) -> dict:
+    obs, info = env.reset(seed=seed, options=options)
+    rewards, infos, observations = [], [info], [obs]
+    done = False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        rewards.append(reward)
+        infos.append(info)
+        observations.append(obs)
+        done = terminated or truncated
+    return {"rewards": np.array(rewards), "infos": infos, "obs": np.array(observations),
+            "terminated": terminated}  # fmt: skip
+
+
+def zero_policy(n: int = 4):
+    return lambda obs: np.zeros(n, np.float32)
+
+
+@pytest.mark.parametrize(("action_mode", "observation"), MODES)
+def test_gymnasium_check_env(action_mode: str, observation: str) -> None:
+    env = gym.make("TruckRoll-v0", action_mode=action_mode, observation=observation)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the checker's warnings count as failures
+        check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize(("action_mode", "observation"), MODES)
+def test_sb3_check_env(action_mode: str, observation: str) -> None:
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make("TruckRoll-v0", action_mode=action_mode, observation=observation)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check_env(env, warn=True)
+
+
+def test_registration_is_idempotent_and_importable_by_id() -> None:
+    import importlib
+
+    importlib.reload(truckroll_env)  # registers again without an error
+    assert gym.spec("TruckRoll-v0").max_episode_steps == 500
+    code = (
+        "import gymnasium as gym; e = gym.make('truckroll_env:TruckRoll-v0'); "
+        "e.reset(seed=0); print(e.observation_space.shape)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "(17,)"
+
+
+def test_spaces() -> None:
+    env = TruckRollEnv()
+    assert env.action_space == gym.spaces.Box(-1, 1, (4,), np.float32)
+    assert env.observation_space.shape == (17,) and env.observation_space.dtype == np.float32
+    assert TruckRollEnv(action_mode="antisymmetric").action_space.shape == (2,)
+    assert TruckRollEnv(observation="sensors").observation_space.shape == (11,)
+    assert len(env.observation_names) == 17 and env.observation_names[-1] == "speed"
+
+
+def test_same_seed_same_trajectory() -> None:
+    def random_policy_run(seed: int) -> dict:
+        env = gym.make("TruckRoll-v0", observation="sensors", randomize=True)
+        env.action_space.seed(seed)
+        return run_episode(env, lambda obs: env.action_space.sample(), seed=seed)
+
+    a, b, c = random_policy_run(3), random_policy_run(3), random_policy_run(4)
+    np.testing.assert_array_equal(a["obs"], b["obs"])
+    np.testing.assert_array_equal(a["rewards"], b["rewards"])
+    assert a["obs"].shape != c["obs"].shape or not np.array_equal(a["obs"], c["obs"])
+
+
+def test_zero_current_episode_matches_the_model_simulated_directly() -> None:
+    env = gym.make("TruckRoll-v0")
+    run = run_episode(env, zero_policy(), options=DLC_80)
+    assert not run["terminated"] and len(run["rewards"]) == 500
+    episode = env.unwrapped.episode
+    model = TruckModel(80 * KMH)
+    x = simulate(model, 0.02, episode.steering[:500])
+    C, D1, _ = model.output_matrix(["R_f", "R_r", "phi", "a_y"])
+    y = x @ C.T + np.outer(episode.steering[:501], D1[:, 0])
+    got = np.array([[i["R_f"], i["R_r"], i["phi"], i["a_y"]] for i in run["infos"]])
+    np.testing.assert_allclose(got, y, rtol=1e-9, atol=1e-12 * np.abs(y).max())
+    # the state observation is the scaled state itself: axle roll reads R
+    np.testing.assert_allclose(run["obs"][:, 4], y[:, 0], rtol=1e-5, atol=1e-6)
+    # the drawn amplitude meets the target peak
+    assert np.abs(y[:, :2]).max() == pytest.approx(0.8, rel=1e-9)
+
+
+def test_early_lift_off_returns_less_than_zero_current() -> None:
+    env = gym.make("TruckRoll-v0", action_mode="antisymmetric")
+    zero = run_episode(env, zero_policy(2), options=DLC_80)
+    rogue = run_episode(env, lambda obs: np.ones(2, np.float32), options=DLC_80)
+    assert not zero["terminated"]
+    assert rogue["terminated"] and rogue["infos"][-1]["lift_off"]
+    assert len(rogue["rewards"]) < 100 and rogue["rewards"][-1] == 0.0
+    assert rogue["rewards"].sum() < zero["rewards"].sum()
+    assert np.all(zero["rewards"] >= 0) and np.all(zero["rewards"] <= 1)
+
+
+def test_reward_is_one_minus_the_clipped_cost_of_its_terms() -> None:
+    env = gym.make("TruckRoll-v0")
+    env.reset(seed=1, options={"manoeuvre": "fishhook", "speed_kmh": 90})
+    w = RewardWeights()
+    veh, act = VehicleParams(), ActuatorParams()
+    for k in range(120):
+        action = np.array([0.3, -0.3, 0.5, -0.2], np.float32) * np.sin(k / 7)
+        _, reward, terminated, _, info = env.step(action)
+        s = np.array([info["susp_roll_f"], info["susp_roll_r"]]) / veh.susp_roll_max
+        cost = (
+            w.load_transfer * (info["R_f"] ** 2 + info["R_r"] ** 2) / 2
+            + w.suspension * np.mean(s**2)
+            + w.current * np.mean((info["currents"] / act.i_max) ** 2)
+            + w.violation * info["travel_violation"]
+        )
+        assert info["cost"] == pytest.approx(cost, rel=1e-12, abs=1e-15)
+        assert info["cost"] == pytest.approx(sum(info[t] for t in COST_TERMS), rel=1e-12)
+        expected = 0.0 if info["lift_off"] else 1 - min(cost, 1)  # lift-off earns nothing
+        assert reward == pytest.approx(expected, rel=1e-12)
+        np.testing.assert_allclose(info["currents"] / act.i_max, np.clip(action, -1, 1), rtol=1e-6)
+        if terminated:
+            break
+
+
+def test_actions_are_clipped_as_documented() -> None:
+    a = gym.make("TruckRoll-v0")
+    b = gym.make("TruckRoll-v0")
+    a.reset(seed=0, options=DLC_80)
+    b.reset(seed=0, options=DLC_80)
+    for _ in range(30):
+        oa = a.step(np.array([5.0, -3.0, 1.0, -1.5], np.float32))[0]
+        ob = b.step(np.array([1.0, -1.0, 1.0, -1.0], np.float32))[0]
+    np.testing.assert_array_equal(oa, ob)
+
+
+def test_relief_valve_holds_the_pressure_at_the_supply_pressure() -> None:
+    env = gym.make("TruckRoll-v0")
+    env.reset(seed=0, options=DLC_80)
+    P_s = ActuatorParams().P_s
+    seen_relief = False
+    for _ in range(40):  # full opposite currents: the pressures run into the relief valves
+        _, _, terminated, _, info = env.step(np.array([1, -1, 1, -1], np.float32))
+        pressures = env.unwrapped.state[6::2]
+        assert np.all(np.abs(pressures) <= P_s)
+        seen_relief |= info["relief_active"]
+        np.testing.assert_array_equal(info["F_act"], ActuatorParams().A_p * pressures)
+        if terminated:
+            break
+    assert seen_relief
+    assert np.abs(env.unwrapped.state[6::2]).max() == P_s
+
+
+def test_travel_limit_is_penalised_reported_and_optionally_terminal() -> None:
+    # closed valves keep the suspension roll under 0.4 deg here: a 0.2 deg bump stop is crossed
+    vehicle = VehicleParams().replace(susp_roll_max=0.2 * DEG)
+    for terminate in (False, True):
+        env = gym.make("TruckRoll-v0", vehicle=vehicle, terminate_on_travel_limit=terminate)
+        run = run_episode(env, zero_policy(), options=DLC_80)
+        violations = [i["travel_violation"] for i in run["infos"]]
+        assert any(violations)
+        first = violations.index(True)
+        assert run["infos"][first]["cost_violation"] == RewardWeights().violation
+        assert run["terminated"] is terminate or (not terminate and not run["terminated"])
+        if terminate:
+            assert len(run["infos"]) == first + 1 and not run["infos"][-1]["lift_off"]
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    actions=arrays(np.float32, (150, 4), elements=st.floats(-3, 3, width=32)),
+    seed=st.integers(0, 2**16),
+)
+def test_limits_hold_and_state_stays_finite_under_any_actions(actions, seed) -> None:
+    env = TruckRollEnv(randomize=True)
+    obs, _ = env.reset(seed=seed)
+    act = env.config.actuator
+    for a in actions:
+        obs, reward, terminated, _, info = env.step(a)
+        assert np.all(np.isfinite(env.state)) and np.all(np.isfinite(obs))
+        assert np.all(np.abs(env.state[6::2]) <= act.P_s)
+        assert np.all(np.abs(info["currents"]) <= act.i_max)
+        assert np.all(np.abs(obs) <= OBS_BOUND) and 0.0 <= reward <= 1.0
+        if terminated:
+            assert max(abs(info["R_f"]), abs(info["R_r"])) >= 1.0 or info["travel_violation"]
+            obs, _ = env.reset()
+
+
+def test_observation_stays_inside_its_box_before_lift_off() -> None:
+    # the clip at OBS_BOUND must never bind on a physical state: the hardest zero-current runs
+    env = gym.make("TruckRoll-v0", randomize=True)
+    for seed in range(12):
+        run = run_episode(env, zero_policy(), seed=seed,
+                          options={"target_peak_load_transfer": 0.99})  # fmt: skip
+        assert np.abs(run["obs"]).max() < 0.5 * OBS_BOUND
+
+
+def test_sensor_noise_comes_from_the_env_generator() -> None:
+    quiet = TruckRollEnv(observation="sensors", sensor_noise=0.0)
+    noisy = TruckRollEnv(observation="sensors", sensor_noise=0.05)
+    q, _ = quiet.reset(seed=5, options=DLC_80)
+    n, _ = noisy.reset(seed=5, options=DLC_80)
+    assert np.all(q == 0.0) is np.False_ or np.all(q[:-1] == 0.0)
+    assert np.std(n[:-1] - q[:-1]) == pytest.approx(0.05, rel=0.8)
+    assert q[-1] == pytest.approx(80 / 100, rel=1e-6)  # speed / 100 km/h
+
+
+def test_randomize_draws_parameters_within_their_ranges() -> None:
+    env = TruckRollEnv(randomize=True)
+    ranges, nominal = RandomizationRanges(), VehicleParams()
+    drawn = []
+    for seed in range(8):
+        env.reset(seed=seed)
+        veh = env.episode.plant.model.vehicle
+        drawn.append(veh.m_s)
+        assert ranges.payload[0] <= veh.m_s / nominal.m_s <= ranges.payload[1]
+        assert ranges.road_adhesion[0] <= veh.mu <= ranges.road_adhesion[1]
+        assert veh.I_xx / nominal.I_xx == pytest.approx(veh.m_s / nominal.m_s, rel=1e-12)
+    assert len(set(drawn)) == 8
+    assert TruckRollEnv().reset(seed=0) and build_plant.cache_info().currsize > 0
+
+
+def test_discretisation_is_cached_per_speed() -> None:
+    env = TruckRollEnv()
+    env.reset(seed=0, options={"speed_kmh": 72.5})
+    plant = env.episode.plant
+    env.reset(seed=1, options={"speed_kmh": 72.5})
+    assert env.episode.plant is plant
+
+
+@pytest.mark.parametrize(
+    ("action", "match"),
+    [
+        (np.array([0.0, np.nan, 0.0, 0.0]), "action must be finite"),
+        (np.array([0.0, np.inf, 0.0, 0.0]), "action must be finite"),
+        (np.zeros(3), r"action must have shape \(4,\), got \(3,\)"),
+        (np.zeros((1, 4)), r"action must have shape \(4,\)"),
+    ],
+)
+def test_bad_actions_raise(action: np.ndarray, match: str) -> None:
+    env = TruckRollEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.step(action)
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"manoeuvre": "zigzag"}, "unknown manoeuvre 'zigzag'; valid manoeuvres: dlc"),
+        ({"speed_kmh": -5}, "speed_kmh must be a number of at least"),
+        ({"speed_kmh": "fast"}, "speed_kmh must be a number"),
+        ({"amplitude_deg": 0}, "amplitude_deg must be a positive number"),
+        ({"amplitud_deg": 2}, "unknown reset option 'amplitud_deg'; valid options: manoeuvre"),
+    ],
+)
+def test_bad_reset_options_raise(options: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        TruckRollEnv().reset(seed=0, options=options)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"action_mode": "common"}, "unknown action_mode 'common'; valid: independent"),
+        ({"observation": "pixels"}, "unknown observation 'pixels'; valid: state, sensors"),
+        ({"dt": 0.0}, "dt must be a positive number"),
+        ({"variant": "v2"}, "unknown variant 'v2'"),
+        ({"manoeuvres": ["dlc", "loop"]}, "unknown manoeuvre 'loop'"),
+        ({"speed_range_kmh": (100, 60)}, "speed_range_kmh must satisfy 0 < low <= high"),
+        ({"render_mode": "ascii"}, "unknown render_mode 'ascii'"),
+        ({"sensor_noise": -0.1}, "sensor_noise must be finite and >= 0"),
+        ({"vehicle": ActuatorParams()}, "vehicle must be a VehicleParams"),
+    ],
+)
+def test_bad_arguments_raise(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        TruckRollEnv(**kwargs)
+
+
+def test_published_variant_is_available_and_unstable_at_zero_current() -> None:
+    env = gym.make("TruckRoll-v0", variant="published")
+    pub = run_episode(env, zero_policy(), options=DLC_80)
+    # diverges within 0.1 s of the steering onset at t = 1 s (step 50)
+    assert pub["terminated"] and len(pub["rewards"]) < 55
+    assert np.all(np.isfinite(pub["obs"]))
+    # its manoeuvres are calibrated on the consistent model: the same amplitude as there
+    consistent = gym.make("TruckRoll-v0")
+    consistent.reset(seed=0, options=DLC_80)
+    amplitude = consistent.unwrapped.episode.manoeuvre.amplitude
+    assert pub["infos"][0]["amplitude_deg"] == pytest.approx(amplitude / DEG, rel=1e-14)
+    with pytest.raises(gym.error.ResetNeeded, match="episode has ended"):
+        env.unwrapped.step(np.zeros(4))
+
+
+def test_step_before_reset_raises() -> None:
+    with pytest.raises(gym.error.ResetNeeded):
+        TruckRollEnv().step(np.zeros(4))

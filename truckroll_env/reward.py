@@ -1,0 +1,98 @@
+"""The per-step cost of rollover risk, shared by the env's reward and the LQR's design cost.
+
+The cost of one control step is a quadratic form in the normalised load transfers ``R_f, R_r``, the
+normalised suspension roll ``(phi - phi_u) / susp_roll_max`` of each axle and the normalised valve
+currents ``i / i_max``, plus a constant charge for a step on which a suspension-travel limit is
+crossed::
+
+    cost = w_R (R_f^2 + R_r^2) / 2
+         + w_s (s_f^2 + s_r^2) / 2          s = (phi - phi_u) / susp_roll_max
+         + w_i mean_j (i_j / i_max)^2       (over the four currents)
+         + w_v [any |phi - phi_u| > susp_roll_max]
+
+The env's reward is ``1 - min(cost, 1)`` (numpy and scipy only here; see ``truckroll_env.env``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from truckroll_env.params import _NN, _param, _Params
+
+_ASSUMED = "assumed (design choice, see shared/notes/control-findings.md)"
+
+#: Names of the cost terms, in the order :func:`stage_cost` returns them.
+COST_TERMS: tuple[str, ...] = (
+    "cost_load_transfer",
+    "cost_suspension",
+    "cost_current",
+    "cost_violation",
+)
+
+
+@dataclass(frozen=True)
+class RewardWeights(_Params):
+    """Weights of the per-step cost (dimensionless). The LQR baseline uses the same ones."""
+
+    load_transfer: float = _param(1.0, "-", _ASSUMED, _NN)
+    suspension: float = _param(0.1, "-", _ASSUMED, _NN)
+    current: float = _param(0.01, "-", _ASSUMED, _NN)
+    violation: float = _param(0.5, "- per step", _ASSUMED, _NN)
+
+
+def stage_cost(
+    load_transfer: np.ndarray,
+    suspension_roll: np.ndarray,
+    currents: np.ndarray,
+    susp_roll_max: float,
+    weights: RewardWeights,
+) -> dict[str, np.ndarray]:
+    """The cost terms of one step, for one env or a batch (leading dimensions broadcast).
+
+    :param load_transfer: ``(..., 2)`` normalised load transfers ``R_f, R_r`` (-).
+    :param suspension_roll: ``(..., 2)`` suspension roll ``phi - phi_uf, phi - phi_ur`` (rad).
+    :param currents: ``(..., n)`` normalised valve currents ``i / i_max`` (-), n = 4 or 2.
+    :param susp_roll_max: the travel limit (rad).
+    :param weights: the cost weights.
+    :return: the four terms of :data:`COST_TERMS`, their sum ``cost``, and the boolean
+        ``travel_violation``.
+    """
+    s = suspension_roll / susp_roll_max
+    violation = np.any(np.abs(s) > 1.0, axis=-1)
+    terms = {
+        "cost_load_transfer": weights.load_transfer * np.mean(load_transfer**2, axis=-1),
+        "cost_suspension": weights.suspension * np.mean(s**2, axis=-1),
+        "cost_current": weights.current * np.mean(currents**2, axis=-1),
+        "cost_violation": weights.violation * violation.astype(float),
+    }
+    terms["cost"] = sum(terms[name] for name in COST_TERMS)
+    terms["travel_violation"] = violation
+    return terms
+
+
+def reward_from_cost(cost: np.ndarray | float) -> np.ndarray:
+    """``1 - min(cost, 1)``: every surviving step is worth at least 0, lift-off forfeits the rest."""
+    return 1.0 - np.minimum(cost, 1.0)
+
+
+def quadratic_cost_matrices(
+    C_R: np.ndarray,
+    C_susp: np.ndarray,
+    n_inputs: int,
+    i_max: float,
+    susp_roll_max: float,
+    weights: RewardWeights,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The state and input weights ``(Q, R)`` of the quadratic part of :func:`stage_cost`.
+
+    ``x' Q x + u' R u`` equals the cost without its violation charge, for the physical current
+    ``u`` (A), given the output rows of ``R_f, R_r`` (``C_R``, shape ``(2, n)``) and of the two
+    suspension rolls (``C_susp``, rad).
+    """
+    Cs = C_susp / susp_roll_max
+    Q = weights.load_transfer * C_R.T @ C_R / 2 + weights.suspension * Cs.T @ Cs / 2
+    # mean over the inputs: with antisymmetric inputs (i_f, i_r) it equals the mean over all four
+    R = weights.current / (n_inputs * i_max**2) * np.eye(n_inputs)
+    return Q, R

@@ -91,7 +91,10 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     pay (a negative cost with a finite lift-off penalty teaches a policy to roll over early).
     Defaults ``w_R = 1, w_s = 0.1, w_i = 0.01, w_v = 0.5`` (:class:`RewardWeights`); the LQR
     baseline is designed on the same quadratic form. ``info`` holds every term
-    (``cost_load_transfer``, ``cost_suspension``, ``cost_current``, ``cost_violation``, ``cost``).
+    (``cost_load_transfer``, ``cost_suspension``, ``cost_current``, ``cost_violation``, ``cost``),
+    with ``R_f, R_r, phi, a_y, delta_f, F_act`` (N, per actuator), ``currents`` (A), ``speed``
+    (m/s), ``speed_kmh``, ``manoeuvre``, ``amplitude_deg``, ``travel_violation``,
+    ``relief_active``, ``lift_off`` and ``episode_peak_R`` (the running peak ``max |R|``).
 
     ## Starting State
 
@@ -199,6 +202,7 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
         self.state = np.zeros(14)
         self.step_count = 0
         self._ended = False
+        self._peak_R = 0.0
         self._last_info: dict[str, Any] = {}
         self._renderer: Any = None
 
@@ -215,6 +219,7 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
         self.state = np.zeros(14)
         self.step_count = 0
         self._ended = False
+        self._peak_R = 0.0
         zero = np.zeros(4)
         delta, rate = sim.steering_at(self.episode, 0)
         plant = self.episode.plant
@@ -244,6 +249,7 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
         delta, rate = sim.steering_at(self.episode, self.step_count)
         outputs = sim.plant_outputs(self.state, plant.C, plant.D1, plant.D2, delta, currents)
         terms = sim.evaluate_step(self.config, outputs, currents)
+        self._peak_R = max(self._peak_R, abs(float(outputs[0])), abs(float(outputs[1])))
         obs = self._observe(outputs, delta, rate)
         info = self._info(outputs, delta, currents, terms, bool(relieved))
         self._last_info = info
@@ -295,6 +301,7 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
             info[name] = float(terms[name])
         info["travel_violation"] = bool(terms["travel_violation"])
         info["lift_off"] = bool(terms["lift_off"])
+        info["episode_peak_R"] = self._peak_R  # running max(|R_f|, |R_r|) of the episode
         return info
 
     def render(self) -> np.ndarray | None:

@@ -1,0 +1,335 @@
+"""Evaluate checkpoints against the baselines on the fixed suite: honest numbers, side by side.
+
+    python -m agents.evaluate RUN_OR_CHECKPOINT [MORE ...] [--out DIR] [--cases dlc_80 ...]
+
+Every policy drives the same plant through the same cases (:mod:`agents.suite`): the given
+checkpoints (with their normalisation statistics), zero current (valves closed), LQR, LQR with
+steering feedforward, the truck without actuators (passive, simulated from the model), and the
+clairvoyant bound (the optimal current sequence of each case, replayed through the env). Output:
+a markdown table on stdout, ``summary.csv``, ``episodes.csv`` and ``evaluation.json`` in ``--out``,
+and time-history plots of chosen cases.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
+from agents.policy import BasePolicy
+from agents.suite import Case, suite
+from truckroll_env.reward import reward_from_cost, stage_cost
+from truckroll_env.units import DEG
+
+BASELINES = ("passive", "zero", "lqr", "lqr_ff", "bound")
+HISTORY_KEYS = ("t", "delta_f", "R_f", "R_r", "phi", "currents")
+
+
+@dataclass
+class EpisodeResult:
+    """The metrics of one policy on one case."""
+
+    policy: str
+    case: str
+    peak_R: float
+    rollover: bool
+    violation_steps: int
+    peak_roll_deg: float
+    rms_current_mA: float
+    hydraulic_energy_J: float
+    episode_return: float
+    steps: int
+    history: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+
+
+def run_episode(env: gym.Env, policy: BasePolicy, case: Case) -> EpisodeResult:
+    """One case with one policy through the env (TimeLimit included)."""
+    obs, info = env.reset(seed=case.seed, options=case.options)
+    policy.reset()
+    core = env.unwrapped
+    act = core.config.actuator
+    dt = core.dt
+    hist: dict[str, list[Any]] = {k: [] for k in HISTORY_KEYS}
+    energy, ret, steps, violations = 0.0, 0.0, 0, 0
+    peak, peak_roll, lift_off = 0.0, 0.0, False
+    done = False
+    while not done:
+        action, _ = policy.predict(obs)
+        obs, reward, terminated, truncated, info = env.step(action)
+        x = core.state
+        flows = act.K_x * x[7::2] - act.K_p * x[6::2]  # load flow per actuator, m^3/s
+        energy += dt * float(np.sum(np.abs(flows * x[6::2])))  # valve power |Q_L dP|, W
+        ret += float(reward)
+        steps += 1
+        violations += int(info["travel_violation"])
+        peak = max(peak, abs(info["R_f"]), abs(info["R_r"]))
+        peak_roll = max(peak_roll, abs(info["phi"]))
+        lift_off = lift_off or info["lift_off"]
+        for key in HISTORY_KEYS:
+            hist[key].append(info["time"] if key == "t" else info[key])
+        done = terminated or truncated
+    currents = np.array(hist["currents"])
+    return EpisodeResult(
+        policy=getattr(policy, "name", type(policy).__name__),
+        case=case.name,
+        peak_R=peak,
+        rollover=bool(lift_off),
+        violation_steps=violations,
+        peak_roll_deg=peak_roll / DEG,
+        rms_current_mA=float(np.sqrt(np.mean(currents**2)) * 1e3),
+        hydraulic_energy_J=energy,
+        episode_return=ret,
+        steps=steps,
+        history={k: np.array(v) for k, v in hist.items()},
+    )
+
+
+def run_passive(env: gym.Env, case: Case) -> EpisodeResult:
+    """The truck without actuators on the case's steering, scored by the env's own cost."""
+    from agents.baselines import simulate_passive
+
+    env.reset(seed=case.seed, options=case.options)
+    core = env.unwrapped
+    episode, config = core.episode, core.config
+    steps = env.spec.max_episode_steps if env.spec and env.spec.max_episode_steps else 500
+    sim = simulate_passive(episode.manoeuvre, config.dt, steps, vehicle=episode.plant.model.vehicle,
+                           variant=config.variant)  # fmt: skip
+    R = np.column_stack([sim["R_f"], sim["R_r"]])[1:]
+    susp = np.column_stack([sim["susp_roll_f"], sim["susp_roll_r"]])[1:]
+    terms = stage_cost(R, susp, np.zeros((len(R), 4)), config.vehicle.susp_roll_max,
+                       config.reward_weights)  # fmt: skip
+    lift = np.max(np.abs(R), axis=1) >= 1.0
+    rewards = np.where(lift, 0.0, reward_from_cost(terms["cost"]))
+    n = len(R)
+    return EpisodeResult(
+        policy="passive",
+        case=case.name,
+        peak_R=float(np.abs(R).max()),
+        rollover=bool(lift.any()),
+        violation_steps=int(terms["travel_violation"].sum()),
+        peak_roll_deg=float(np.abs(sim["phi"]).max() / DEG),
+        rms_current_mA=float("nan"),
+        hydraulic_energy_J=float("nan"),
+        episode_return=float(rewards[:n].sum()),
+        steps=n,
+        history={"t": np.asarray(sim["t"])[1:], "delta_f": np.asarray(sim["delta_f"])[1:],
+                 "R_f": R[:, 0], "R_r": R[:, 1], "phi": np.asarray(sim["phi"])[1:],
+                 "currents": np.zeros((n, 4))},  # fmt: skip
+    )
+
+
+def run_bound(env: gym.Env, case: Case) -> EpisodeResult:
+    """The clairvoyant bound of the case, replayed through the env."""
+    from agents.oracle import ReplayPolicy, clairvoyant_bound
+
+    env.reset(seed=case.seed, options=case.options)
+    core = env.unwrapped
+    steps = env.spec.max_episode_steps if env.spec and env.spec.max_episode_steps else 500
+    result = clairvoyant_bound(core.episode, core.config, steps=steps)
+    policy = ReplayPolicy(result, observation_dim=env.observation_space.shape[0],
+                          action_mode=core.config.action_mode)  # fmt: skip
+    return run_episode(env, policy, case)
+
+
+def evaluate(
+    policies: Sequence[BasePolicy | str],
+    cases: Sequence[Case],
+    env_kwargs: dict[str, Any] | None = None,
+) -> list[EpisodeResult]:
+    """Run every policy (objects, or baseline names of :data:`BASELINES`) on every case."""
+    from agents.baselines import make_baseline
+
+    env_kwargs = dict(env_kwargs or {})
+    results: list[EpisodeResult] = []
+    for entry in policies:
+        if isinstance(entry, str):
+            if entry not in BASELINES:
+                raise ValueError(f"unknown baseline {entry!r}; valid: {', '.join(BASELINES)}")
+            env = gym.make("TruckRoll-v0", **env_kwargs)
+            for case in cases:
+                if entry == "passive":
+                    results.append(run_passive(env, case))
+                elif entry == "bound":
+                    results.append(run_bound(env, case))
+                else:
+                    policy = make_baseline(entry, env.unwrapped)
+                    policy.name = entry
+                    results.append(run_episode(env, policy, case))
+        else:
+            kwargs = getattr(entry, "env_kwargs", env_kwargs)
+            env = gym.make("TruckRoll-v0", **kwargs)
+            for case in cases:
+                results.append(run_episode(env, entry, case))
+    return results
+
+
+def summarise(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
+    """One row per policy: means, worst case, counts and the ratio to the bound's mean peak."""
+    policies = list(dict.fromkeys(r.policy for r in results))
+    bound = [r.peak_R for r in results if r.policy == "bound"]
+    bound_mean = float(np.mean(bound)) if bound else float("nan")
+    rows = []
+    for name in policies:
+        rs = [r for r in results if r.policy == name]
+        peaks = np.array([r.peak_R for r in rs])
+        rows.append({
+            "policy": name,
+            "episodes": len(rs),
+            "mean_peak_R": float(peaks.mean()),
+            "worst_peak_R": float(peaks.max()),
+            "rollovers": int(sum(r.rollover for r in rs)),
+            "violation_episodes": int(sum(r.violation_steps > 0 for r in rs)),
+            "mean_peak_roll_deg": float(np.mean([r.peak_roll_deg for r in rs])),
+            "rms_current_mA": float(np.mean([r.rms_current_mA for r in rs])),
+            "hydraulic_energy_J": float(np.mean([r.hydraulic_energy_J for r in rs])),
+            "mean_return": float(np.mean([r.episode_return for r in rs])),
+            "peak_R_vs_bound": float(peaks.mean() / bound_mean) if bound else float("nan"),
+        })  # fmt: skip
+    return rows
+
+
+_COLUMNS = [
+    ("policy", "policy", "{}"),
+    ("mean_peak_R", "mean peak abs(R)", "{:.3f}"),
+    ("worst_peak_R", "worst peak abs(R)", "{:.3f}"),
+    ("rollovers", "rollovers", "{}"),
+    ("violation_episodes", "travel-limit episodes", "{}"),
+    ("mean_peak_roll_deg", "peak roll (deg)", "{:.2f}"),
+    ("rms_current_mA", "rms current (mA)", "{:.2f}"),
+    ("hydraulic_energy_J", "hydraulic energy (J)", "{:.0f}"),
+    ("mean_return", "mean return", "{:.1f}"),
+    ("peak_R_vs_bound", "peak / bound", "{:.2f}"),
+]
+
+
+def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
+    """The summary as a markdown table (NaN shown as a dash)."""
+
+    def fmt(value: Any, spec: str) -> str:
+        if isinstance(value, float) and not np.isfinite(value):
+            return "-"
+        return spec.format(value)
+
+    head = "| " + " | ".join(title for _, title, _ in _COLUMNS) + " |"
+    rule = "|" + "|".join("---" for _ in _COLUMNS) + "|"
+    body = ["| " + " | ".join(fmt(r[k], s) for k, _, s in _COLUMNS) + " |" for r in rows]
+    return "\n".join([head, rule, *body])
+
+
+def write_outputs(results: Sequence[EpisodeResult], rows: Sequence[dict[str, Any]], out: Path,
+                  plot_cases: Sequence[str] = ()) -> None:  # fmt: skip
+    """``summary.csv``, ``episodes.csv``, ``evaluation.json`` and ``history_<case>.png``."""
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "summary.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    episode_rows = [{k: v for k, v in asdict(r).items() if k != "history"} for r in results]
+    with open(out / "episodes.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(episode_rows[0]))
+        writer.writeheader()
+        writer.writerows(episode_rows)
+    with open(out / "evaluation.json", "w") as f:
+        json.dump({"summary": rows, "episodes": episode_rows}, f, indent=2, default=float)
+    for case in plot_cases:
+        plot_case(results, case, out / f"history_{case}.png")
+
+
+def plot_case(results: Sequence[EpisodeResult], case: str, path: Path) -> None:
+    """Steering, R_f, R_r, body roll and currents of every policy on one case."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rs = [r for r in results if r.case == case]
+    if not rs:
+        raise ValueError(f"no results for case {case!r}")
+    fig, axes = plt.subplots(5, 1, figsize=(8, 10), sharex=True)
+    ref = rs[0].history
+    axes[0].plot(ref["t"], np.asarray(ref["delta_f"]) / DEG, "k")
+    axes[0].set_ylabel("steering (deg)")
+    for r in rs:
+        h = r.history
+        axes[1].plot(h["t"], h["R_f"], label=r.policy)
+        axes[2].plot(h["t"], h["R_r"], label=r.policy)
+        axes[3].plot(h["t"], np.asarray(h["phi"]) / DEG, label=r.policy)
+        currents = np.asarray(h["currents"])
+        if r.policy != "passive":
+            # antisymmetric part per axle, (i_right - i_left) / 2, in mA
+            axes[4].plot(h["t"], (currents[:, 1] - currents[:, 0]) / 2 * 1e3, label=f"{r.policy} front")
+    for ax, label in zip(axes[1:], ("R_f", "R_r", "body roll (deg)", "front current (mA)"), strict=True):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    for ax in axes[1:3]:
+        ax.axhline(1.0, color="r", lw=0.8, ls="--")
+        ax.axhline(-1.0, color="r", lw=0.8, ls="--")
+    axes[1].legend(fontsize=7, ncol=3)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(f"case {case}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def evaluate_paths(
+    paths: Sequence[str],
+    out: Path | None = None,
+    cases: Sequence[str] | None = None,
+    baselines: Sequence[str] = BASELINES,
+    plot_cases: Sequence[str] = (),
+    env_kwargs: dict[str, Any] | None = None,
+    device: str = "cpu",
+) -> list[dict[str, Any]]:
+    """Load checkpoints, evaluate them with the baselines, print and write the results."""
+    from agents.checkpoint import CheckpointPolicy
+
+    policies: list[BasePolicy | str] = [CheckpointPolicy(p, device=device, env_kwargs=env_kwargs)
+                                        for p in paths]  # fmt: skip
+    policies += list(baselines)
+    selected = suite(list(cases) if cases else None)
+    results = evaluate(policies, selected, env_kwargs)
+    rows = summarise(results)
+    print(f"evaluation suite: {len(selected)} cases ({', '.join(c.name for c in selected)})")
+    print(markdown_table(rows))
+    if out is not None:
+        write_outputs(results, rows, Path(out), plot_cases)
+        print(f"wrote {out}/summary.csv, episodes.csv, evaluation.json")
+    return rows
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from agents.training import parse_key_values
+
+    parser = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoints", nargs="*", help="run folders or model .zip files")
+    parser.add_argument("--out", type=Path, default=None, help="folder for CSV, JSON and plots")
+    parser.add_argument("--cases", nargs="*", default=None, help="a subset of the suite's cases")
+    parser.add_argument("--baselines", nargs="*", default=list(BASELINES), help="baselines to include")
+    parser.add_argument("--plot", nargs="*", default=["dlc_80"], help="cases to plot (needs --out)")
+    parser.add_argument("--env-kwargs", nargs="*", default=None, help="plant arguments, key:value")
+    parser.add_argument("--device", default="cpu")
+    args = parser.parse_args(argv)
+    try:
+        evaluate_paths(
+            args.checkpoints, out=args.out, cases=args.cases, baselines=args.baselines,
+            plot_cases=args.plot if args.out else (),
+            env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"), device=args.device,
+        )  # fmt: skip
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

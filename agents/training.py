@@ -1,0 +1,446 @@
+"""Stable-Baselines3 training of valve-current policies, in rl_zoo3's conventions.
+
+``train.py`` is the command line; this module does the work: hyperparameters from
+``hyperparams/<algo>.yml`` (env-id keys and ``default``), the env stack (batched, dummy or
+subprocess vec env, optional residual on a baseline, ``VecNormalize``), the run folder
+``logs/<algo>/TruckRoll-v0_<n>/``, callbacks (evaluation, checkpoints, rollover metrics in
+TensorBoard) and a clean save on Ctrl-C.
+
+Every saved model ``X.zip`` has its normalisation statistics beside it as ``X_vecnormalize.pkl``,
+and the run folder's ``config.yml`` holds all that is needed to rebuild the env and rerun.
+"""
+
+from __future__ import annotations
+
+import ast
+import os
+import re
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import yaml
+from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.vec_env import (
+    DummyVecEnv,
+    SubprocVecEnv,
+    VecEnv,
+    VecMonitor,
+    VecNormalize,
+)
+
+import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
+from agents.residual import ResidualVecEnv
+
+ALGOS: dict[str, type[BaseAlgorithm]] = {
+    "sac": SAC,
+    "td3": TD3,
+    "ppo": PPO,
+    "a2c": A2C,
+    "ddpg": DDPG,
+}
+VEC_ENVS = ("dummy", "subproc", "batched")
+HYPERPARAMS_DIR = Path(__file__).resolve().parent.parent / "hyperparams"
+TRAIN_SEED_OFFSET = 0  # training envs: seed + i; evaluation envs during training: + 5_000
+EVAL_SEED_OFFSET = 5_000  # < 10_000: never the evaluation suite's seeds
+VECNORM_SUFFIX = "_vecnormalize.pkl"
+
+# keys of a hyperparameter block that configure the run, not the algorithm
+RUN_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "residual", "env_kwargs",
+            "noise_type", "noise_std", "vec_env")  # fmt: skip
+
+
+def parse_value(text: str) -> Any:
+    """A command-line value: a Python literal if it parses as one, else the string itself."""
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def parse_key_values(items: Sequence[str] | None, flag: str) -> dict[str, Any]:
+    """``["k:v", ...]`` (rl_zoo3's form) into a dict, values parsed by :func:`parse_value`."""
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, value = item.partition(":")
+        if not sep or not key:
+            raise ValueError(f"{flag} expects key:value pairs, got {item!r}")
+        out[key] = parse_value(value)
+    return out
+
+
+def _policy_kwargs(value: Any) -> dict[str, Any]:
+    """rl_zoo3 writes ``policy_kwargs: "dict(net_arch=[64, 64])"``: evaluate that safely."""
+    if isinstance(value, Mapping):
+        return dict(value)
+    if not isinstance(value, str):
+        raise ValueError(f"policy_kwargs must be a dict or a 'dict(...)' string, got {value!r}")
+    import torch
+
+    allowed = {"dict": dict, "nn": torch.nn, "th": torch}
+    try:
+        result = eval(value, {"__builtins__": {}}, allowed)  # noqa: S307 (restricted namespace)
+    except Exception as exc:  # noqa: BLE001
+        raise ValueError(f"cannot read policy_kwargs {value!r}: {exc}") from None
+    if not isinstance(result, dict):
+        raise ValueError(f"policy_kwargs must evaluate to a dict, got {value!r}")
+    return result
+
+
+def load_hyperparams(
+    algo: str,
+    env_id: str,
+    conf_file: str | os.PathLike[str] | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The hyperparameters of ``algo`` for ``env_id``: the file's ``env_id`` block, else
+    ``default``, then ``overrides`` (from ``--hyperparams``)."""
+    path = Path(conf_file) if conf_file else HYPERPARAMS_DIR / f"{algo}.yml"
+    if not path.is_file():
+        raise ValueError(f"hyperparameter file {str(path)!r} not found")
+    with open(path) as f:
+        table = yaml.safe_load(f) or {}
+    if env_id in table:
+        params = dict(table[env_id])
+    elif "default" in table:
+        params = dict(table["default"])
+    else:
+        raise ValueError(f"{path} has neither a {env_id!r} nor a 'default' block")
+    params.update(overrides or {})
+    return params
+
+
+@dataclass
+class RunSpec:
+    """Everything that defines a training run (what ``config.yml`` stores)."""
+
+    algo: str = "sac"
+    env_id: str = "TruckRoll-v0"
+    n_timesteps: int | None = None
+    seed: int = 0
+    log_folder: str = "logs"
+    eval_freq: int = 10_000
+    eval_episodes: int = 10
+    save_freq: int = -1
+    tensorboard_log: str | None = None
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    conf_file: str | None = None
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    n_envs: int | None = None
+    vec_env: str = "batched"
+    trained_agent: str | None = None
+    device: str = "cpu"
+    progress: bool = False
+    threads: int = 1
+    final_evaluation: bool = True
+    verbose: int = 1
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"unknown algo {self.algo!r}; valid: {', '.join(ALGOS)}")
+        if self.vec_env not in VEC_ENVS:
+            raise ValueError(f"unknown vec env {self.vec_env!r}; valid: {', '.join(VEC_ENVS)}")
+        for name in ("eval_freq", "eval_episodes"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+
+
+def next_run_folder(log_folder: str | os.PathLike[str], algo: str, env_id: str) -> Path:
+    """``<log_folder>/<algo>/<env_id>_<n>``, n one more than the largest existing one."""
+    base = Path(log_folder) / algo
+    base.mkdir(parents=True, exist_ok=True)
+    pattern = re.compile(rf"^{re.escape(env_id)}_(\d+)$")
+    taken = [int(m.group(1)) for p in base.iterdir() if (m := pattern.match(p.name))]
+    run = base / f"{env_id}_{max(taken, default=0) + 1}"
+    run.mkdir()
+    return run
+
+
+def make_vec_env(
+    env_id: str,
+    n_envs: int,
+    seed: int,
+    env_kwargs: Mapping[str, Any],
+    vec_env: str,
+    residual: Mapping[str, Any] | None,
+) -> VecEnv:
+    """The training or evaluation env stack, without normalisation."""
+    env_kwargs = dict(env_kwargs)
+    if vec_env == "batched":
+        if env_id != "TruckRoll-v0":
+            raise ValueError(f"--vec-env batched needs TruckRoll-v0, got {env_id!r}")
+        from truckroll_env.sb3 import TruckRollSB3VecEnv
+
+        max_steps = gym.spec(env_id).max_episode_steps
+        venv: VecEnv = TruckRollSB3VecEnv(n_envs, max_episode_steps=max_steps, **env_kwargs)
+        venv = VecMonitor(venv)
+    else:
+
+        def factory(rank: int) -> Any:
+            def _make() -> gym.Env:
+                return Monitor(gym.make(env_id, **env_kwargs))
+
+            return _make
+
+        cls = DummyVecEnv if vec_env == "dummy" else SubprocVecEnv
+        venv = cls([factory(i) for i in range(n_envs)])
+    venv.seed(seed)
+    if residual:
+        venv = ResidualVecEnv(venv, make_residual_base(residual, env_id, env_kwargs), residual.get("scale", 0.3))
+    return venv
+
+
+def make_residual_base(residual: Mapping[str, Any], env_id: str, env_kwargs: Mapping[str, Any]) -> Any:
+    """The baseline policy under a residual agent (``residual: {base: lqr_ff, scale: 0.3}``)."""
+    from agents.baselines import make_baseline
+
+    unknown = sorted(set(residual) - {"base", "scale"})
+    if unknown:
+        raise ValueError(f"unknown residual key {', '.join(unknown)}; valid: base, scale")
+    env = gym.make(env_id, **dict(env_kwargs)).unwrapped
+    return make_baseline(residual.get("base", "lqr_ff"), env)
+
+
+def normalise(venv: VecEnv, normalize: Any, gamma: float, training: bool) -> VecEnv:
+    """Wrap in ``VecNormalize`` as rl_zoo3's ``normalize`` key asks (bool or kwargs dict)."""
+    if not normalize:
+        return venv
+    kwargs = {"norm_obs": True, "norm_reward": False}
+    if isinstance(normalize, str):
+        normalize = parse_value(normalize)
+    if isinstance(normalize, Mapping):
+        kwargs.update(normalize)
+    if not training:
+        kwargs["norm_reward"] = False
+    return VecNormalize(venv, training=training, gamma=gamma, **kwargs)
+
+
+def vecnormalize_path(model_path: str | os.PathLike[str]) -> Path:
+    """Where the statistics of ``X.zip`` live: ``X_vecnormalize.pkl``."""
+    p = Path(model_path)
+    return p.with_name(p.name.removesuffix(".zip") + VECNORM_SUFFIX)
+
+
+def save_model(model: BaseAlgorithm, path: Path) -> None:
+    """Save ``path`` (a ``.zip``) and, where the env is normalised, its statistics beside it."""
+    model.save(path)
+    venv = model.get_vec_normalize_env()
+    if venv is not None:
+        venv.save(str(vecnormalize_path(path)))
+
+
+class SaveWithStats(BaseCallback):
+    """Checkpoints every ``save_freq`` steps as ``checkpoints/step_<n>.zip`` (+ statistics)."""
+
+    def __init__(self, save_freq: int, folder: Path) -> None:
+        super().__init__()
+        self.save_freq, self.folder = save_freq, folder
+
+    def _on_step(self) -> bool:
+        if self.save_freq > 0 and self.n_calls % max(self.save_freq // self.training_env.num_envs, 1) == 0:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            save_model(self.model, self.folder / f"step_{self.num_timesteps}.zip")
+        return True
+
+
+class SaveBestStats(BaseCallback):
+    """On a new best evaluation, save the statistics beside ``best_model.zip``."""
+
+    def __init__(self, run: Path) -> None:
+        super().__init__()
+        self.run = run
+
+    def _on_step(self) -> bool:
+        venv = self.model.get_vec_normalize_env()
+        if venv is not None:
+            venv.save(str(vecnormalize_path(self.run / "best_model.zip")))
+        return True
+
+
+class Reseed(BaseCallback):
+    """After each evaluation, reseed the evaluation env: every evaluation sees the same episodes."""
+
+    def __init__(self, eval_env: VecEnv, seed: int) -> None:
+        super().__init__()
+        self.eval_env, self.seed = eval_env, seed
+
+    def _on_step(self) -> bool:
+        self.eval_env.seed(self.seed)
+        return True
+
+
+class RolloverMetrics(BaseCallback):
+    """TensorBoard scalars of rollover risk: episode peak ``max|R|`` and the rollover rate."""
+
+    def __init__(self, window: int = 100) -> None:
+        super().__init__()
+        self.window = window
+        self.peaks: list[float] = []
+        self.rollovers: list[bool] = []
+
+    def _on_training_start(self) -> None:
+        from stable_baselines3.common.logger import TensorBoardOutputFormat
+
+        for fmt in self.logger.output_formats:
+            if isinstance(fmt, TensorBoardOutputFormat):
+                from torch.utils.tensorboard.summary import custom_scalars
+
+                layout = {"rollover": {
+                    "episode peak |R|": ["Multiline", ["rollover/episode_peak_R"]],
+                    "rollover rate": ["Multiline", ["rollover/rate"]],
+                }}  # fmt: skip
+                fmt.writer.file_writer.add_summary(custom_scalars(layout))
+
+    def _on_step(self) -> bool:
+        for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
+            if done and "episode_peak_R" in info:
+                self.peaks.append(float(info["episode_peak_R"]))
+                self.rollovers.append(bool(info.get("rollover", info.get("lift_off", False))))
+        if self.peaks:
+            self.peaks, self.rollovers = self.peaks[-self.window :], self.rollovers[-self.window :]
+            self.logger.record("rollover/episode_peak_R", float(np.mean(self.peaks)))
+            self.logger.record("rollover/rate", float(np.mean(self.rollovers)))
+        return True
+
+
+def build_model(spec: RunSpec, params: dict[str, Any], venv: VecEnv, tb_dir: str | None) -> BaseAlgorithm:
+    algo_kwargs = {k: v for k, v in params.items() if k not in RUN_KEYS}
+    if "policy_kwargs" in algo_kwargs:
+        algo_kwargs["policy_kwargs"] = _policy_kwargs(algo_kwargs["policy_kwargs"])
+    if "train_freq" in algo_kwargs and isinstance(algo_kwargs["train_freq"], list):
+        algo_kwargs["train_freq"] = tuple(algo_kwargs["train_freq"])
+    noise_type = params.get("noise_type")
+    if noise_type is not None:
+        if noise_type != "normal":
+            raise ValueError(f"unknown noise_type {noise_type!r}; valid: normal")
+        n = venv.action_space.shape[0]
+        std = float(params.get("noise_std", 0.1))
+        algo_kwargs["action_noise"] = NormalActionNoise(np.zeros(n), std * np.ones(n))
+    cls = ALGOS[spec.algo]
+    try:
+        return cls(
+            params.get("policy", "MlpPolicy"), venv, seed=spec.seed, device=spec.device,
+            tensorboard_log=tb_dir, verbose=spec.verbose, **algo_kwargs,
+        )  # fmt: skip
+    except TypeError as exc:
+        raise ValueError(f"bad hyperparameter for {spec.algo}: {exc}") from None
+
+
+def train(spec: RunSpec) -> Path:
+    """Run one training; return the run folder."""
+    import torch
+
+    torch.set_num_threads(max(spec.threads, 1))
+    params = load_hyperparams(spec.algo, spec.env_id, spec.conf_file, spec.hyperparams)
+    n_timesteps = int(spec.n_timesteps or params.get("n_timesteps", 100_000))
+    n_envs = int(spec.n_envs or params.get("n_envs", 1))
+    env_kwargs = {**dict(params.get("env_kwargs") or {}), **spec.env_kwargs}
+    residual = params.get("residual")
+    gamma = float(params.get("gamma", 0.99))
+    run = next_run_folder(spec.log_folder, spec.algo, spec.env_id)
+    config = {
+        "args": {k: v for k, v in vars(spec).items() if k != "hyperparams"},
+        "hyperparams": params,
+        "env_kwargs": env_kwargs,
+        "n_timesteps": n_timesteps,
+        "n_envs": n_envs,
+        "command": " ".join(sys.argv),
+        "versions": _versions(),
+    }
+    with open(run / "config.yml", "w") as f:
+        yaml.safe_dump(_plain(config), f, sort_keys=False)
+
+    venv = make_vec_env(spec.env_id, n_envs, spec.seed + TRAIN_SEED_OFFSET, env_kwargs, spec.vec_env, residual)
+    venv = normalise(venv, params.get("normalize", False), gamma, training=True)
+    tb_dir = spec.tensorboard_log or str(run / "tb")
+    if spec.trained_agent:
+        from agents.checkpoint import load_for_training
+
+        model = load_for_training(spec.trained_agent, spec.algo, venv, spec.device, tb_dir)
+    else:
+        model = build_model(spec, params, venv, tb_dir)
+
+    callbacks: list[BaseCallback] = [RolloverMetrics()]
+    if spec.eval_freq > 0 and spec.eval_episodes > 0:
+        # the same wrapper chain as training (sync_envs_normalization walks both in step)
+        eval_kind = "dummy" if spec.vec_env == "subproc" else spec.vec_env
+        eval_seed = spec.seed + EVAL_SEED_OFFSET
+        eval_env = make_vec_env(spec.env_id, 1, eval_seed, env_kwargs, eval_kind, residual)
+        eval_env = normalise(eval_env, params.get("normalize", False), gamma, training=False)
+        callbacks.append(
+            EvalCallback(
+                eval_env,
+                callback_on_new_best=SaveBestStats(run),
+                callback_after_eval=Reseed(eval_env, eval_seed),
+                n_eval_episodes=spec.eval_episodes,
+                eval_freq=max(spec.eval_freq // n_envs, 1),
+                log_path=str(run),
+                best_model_save_path=str(run),
+                deterministic=True,
+                verbose=spec.verbose,
+            )
+        )
+    if spec.save_freq > 0:
+        callbacks.append(SaveWithStats(spec.save_freq, run / "checkpoints"))
+
+    interrupted = False
+    try:
+        model.learn(
+            total_timesteps=n_timesteps,
+            callback=CallbackList(callbacks),
+            progress_bar=spec.progress,
+            reset_num_timesteps=not spec.trained_agent,
+            tb_log_name="tb",
+        )
+    except KeyboardInterrupt:
+        interrupted = True
+        print("\ninterrupted: saving the model", file=sys.stderr)
+    save_model(model, run / f"{spec.env_id}.zip")
+    print(f"saved {run / (spec.env_id + '.zip')} after {model.num_timesteps} steps")
+    if not (run / "best_model.zip").exists():  # no evaluation ran: the final model is the best
+        save_model(model, run / "best_model.zip")
+    venv.close()
+    if spec.final_evaluation and not interrupted:
+        from agents.evaluate import evaluate_paths
+
+        evaluate_paths([str(run)], out=run / "evaluation", plot_cases=["dlc_80"])
+    return run
+
+
+def _versions() -> dict[str, str]:
+    import stable_baselines3
+    import torch
+
+    return {
+        "truckroll": truckroll_env.__version__,
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "gymnasium": gym.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+    }
+
+
+def _plain(value: Any) -> Any:
+    """YAML-safe copy (tuples to lists, numpy scalars to Python, paths to strings)."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, str):
+        return str(value)  # str subclasses (torch's version) are not YAML-safe
+    if isinstance(value, (int, float, bool)) or value is None:
+        return value
+    return repr(value)

@@ -1,0 +1,158 @@
+"""train.py and its run folder, resuming, Ctrl-C, and checkpoints evaluated as policies."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+
+from agents import training
+from agents.checkpoint import CheckpointPolicy
+from agents.evaluate import main as evaluate_main
+from agents.training import (
+    RunSpec,
+    load_hyperparams,
+    next_run_folder,
+    parse_key_values,
+    train,
+    vecnormalize_path,
+)
+
+TINY = {"learning_starts": 100, "buffer_size": 5000, "batch_size": 32}
+
+
+def tiny_spec(folder: Path, **overrides) -> RunSpec:
+    kwargs = dict(algo="sac", n_timesteps=1200, seed=0, log_folder=str(folder), eval_freq=600,
+                  eval_episodes=1, hyperparams=dict(TINY), final_evaluation=False, verbose=0)  # fmt: skip
+    kwargs.update(overrides)
+    return RunSpec(**kwargs)
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One tiny SAC run (residual on LQR-FF, antisymmetric actions, normalised observations)."""
+    return train(tiny_spec(tmp_path_factory.mktemp("logs")))
+
+
+def test_key_value_parsing_follows_rl_zoo3() -> None:
+    parsed = parse_key_values(["learning_rate:0.001", "policy:'MlpPolicy'", "randomize:True",
+                               "net:[64, 64]", "name:sac"], "--hyperparams")  # fmt: skip
+    assert parsed == {"learning_rate": 0.001, "policy": "MlpPolicy", "randomize": True,
+                      "net": [64, 64], "name": "sac"}  # fmt: skip
+    with pytest.raises(ValueError, match="--env-kwargs expects key:value pairs, got 'randomize'"):
+        parse_key_values(["randomize"], "--env-kwargs")
+
+
+def test_hyperparameters_come_from_the_env_block_then_default() -> None:
+    sac = load_hyperparams("sac", "TruckRoll-v0", overrides={"learning_rate": 0.01})
+    assert sac["residual"] == {"base": "lqr_ff", "scale": 0.3} and sac["learning_rate"] == 0.01
+    assert load_hyperparams("sac", "Pendulum-v1")["n_timesteps"] == 100_000  # the default block
+    with pytest.raises(ValueError, match="hyperparameter file 'nope.yml' not found"):
+        load_hyperparams("sac", "TruckRoll-v0", conf_file="nope.yml")
+    with pytest.raises(ValueError, match="unknown algo 'dqn'; valid: sac, td3, ppo, a2c, ddpg"):
+        RunSpec(algo="dqn")
+    with pytest.raises(ValueError, match="cannot read policy_kwargs"):
+        training._policy_kwargs("dict(net_arch=open('x'))")
+    assert training._policy_kwargs("dict(net_arch=[64, 64])") == {"net_arch": [64, 64]}
+
+
+def test_run_folders_are_numbered(tmp_path: Path) -> None:
+    first = next_run_folder(tmp_path, "sac", "TruckRoll-v0")
+    (tmp_path / "sac" / "TruckRoll-v0_7").mkdir()
+    assert first.name == "TruckRoll-v0_1"
+    assert next_run_folder(tmp_path, "sac", "TruckRoll-v0").name == "TruckRoll-v0_8"
+
+
+def test_run_folder_holds_models_statistics_config_and_logs(trained_run: Path) -> None:
+    for name in ("TruckRoll-v0.zip", "best_model.zip", "config.yml", "evaluations.npz"):
+        assert (trained_run / name).is_file(), name
+    for model in ("TruckRoll-v0.zip", "best_model.zip"):
+        assert vecnormalize_path(trained_run / model).is_file()
+    config = yaml.safe_load((trained_run / "config.yml").read_text())
+    assert config["args"]["algo"] == "sac" and config["n_timesteps"] == 1200
+    assert config["hyperparams"]["learning_starts"] == 100
+    assert config["env_kwargs"] == {"action_mode": "antisymmetric"}
+    evaluations = np.load(trained_run / "evaluations.npz")
+    assert list(evaluations["timesteps"]) == [600, 1200]
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = sorted((trained_run / "tb").rglob("events.out.tfevents.*"))
+    assert events
+    tags = set()
+    for event in events:
+        acc = EventAccumulator(str(event))
+        acc.Reload()
+        tags |= set(acc.Tags()["scalars"])
+    assert {"rollover/episode_peak_R", "rollover/rate"} <= tags
+
+
+def test_checkpoint_policy_acts_as_the_training_stack(trained_run: Path) -> None:
+    """The evaluation's policy (raw obs -> normalise -> model -> residual) is the training one."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    policy = CheckpointPolicy(trained_run)
+    venv = training.make_vec_env("TruckRoll-v0", 1, 123, {"action_mode": "antisymmetric"},
+                                 "dummy", {"base": "lqr_ff", "scale": 0.3})  # fmt: skip
+    venv = VecNormalize.load(str(vecnormalize_path(trained_run / "best_model.zip")), venv)
+    venv.training = False
+    obs = venv.reset()
+    env = gym.make("TruckRoll-v0", action_mode="antisymmetric")
+    raw, _ = env.reset(seed=123)
+    acting = 0
+    for _ in range(300):
+        model_action, _ = policy.model.predict(obs, deterministic=True)
+        obs, _, dones, infos = venv.step(model_action)
+        raw, _, terminated, truncated, info = env.step(policy.predict(raw)[0])
+        np.testing.assert_allclose(info["currents"], infos[0]["currents"], rtol=1e-5, atol=1e-9)
+        acting += np.abs(info["currents"]).max() > 1e-4  # amperes: the controller is acting
+        assert dones[0] == (terminated or truncated)
+        if dones[0]:
+            break
+    assert acting > 50
+
+
+def test_resume_continues_the_step_count(trained_run: Path, tmp_path: Path) -> None:
+    resumed = train(tiny_spec(tmp_path, n_timesteps=200, eval_freq=0,
+                              trained_agent=str(trained_run / "TruckRoll-v0.zip")))  # fmt: skip
+    from stable_baselines3 import SAC
+
+    assert SAC.load(resumed / "TruckRoll-v0.zip").num_timesteps == 1400
+    with pytest.raises(ValueError, match="is a sac model, not td3"):
+        train(tiny_spec(tmp_path, algo="td3", trained_agent=str(trained_run)))
+
+
+def test_ctrl_c_saves_the_model(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    def interrupt(self) -> bool:
+        if self.num_timesteps >= 300:
+            raise KeyboardInterrupt
+        return True
+
+    monkeypatch.setattr(training.RolloverMetrics, "_on_step", interrupt)
+    run = train(tiny_spec(tmp_path, eval_freq=0))
+    from stable_baselines3 import SAC
+
+    assert SAC.load(run / "TruckRoll-v0.zip").num_timesteps == 300
+    assert vecnormalize_path(run / "TruckRoll-v0.zip").is_file()
+
+
+def test_bad_checkpoints_give_clear_errors(trained_run: Path, tmp_path: Path, capsys) -> None:
+    with pytest.raises(ValueError, match="checkpoint '.*missing' not found"):
+        CheckpointPolicy(tmp_path / "missing")
+    corrupt = tmp_path / "corrupt.zip"
+    corrupt.write_bytes(b"not a zip at all")
+    with pytest.raises(ValueError, match="is not a readable SB3 model"):
+        CheckpointPolicy(corrupt)
+    # a model without its run's config meets the default env: 2 actions against 4
+    lone = tmp_path / "lone"
+    lone.mkdir()
+    shutil.copy(trained_run / "best_model.zip", lone / "model.zip")
+    with pytest.raises(ValueError, match=r"action_space has shape \(2,\), the env's \(4,\)"):
+        CheckpointPolicy(lone / "model.zip")
+    with pytest.raises(ValueError, match="trained with dt=0.02, the evaluation runs dt=0.05"):
+        CheckpointPolicy(trained_run, env_kwargs={"dt": 0.05})
+    assert evaluate_main([str(tmp_path / "missing"), "--cases", "dlc_80"]) == 2
+    assert "error: checkpoint" in capsys.readouterr().err

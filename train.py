@@ -1,0 +1,77 @@
+"""Train a valve-current policy on TruckRoll-v0 with Stable-Baselines3 (rl_zoo3's flags).
+
+    python train.py --algo sac                      # the default budget: about 15 min on 2 cores
+    python train.py --algo ppo -n 200000 --seed 1 -tb runs/tb
+    python train.py --algo sac -i logs/sac/TruckRoll-v0_1/best_model.zip -n 50000   # resume
+
+A run writes ``logs/<algo>/TruckRoll-v0_<n>/``: the final model, ``best_model.zip``, checkpoints,
+the normalisation statistics beside every model, ``config.yml``, ``evaluations.npz``, TensorBoard
+logs (with the rollover metrics) and, at the end, the comparison of its best model with the
+baselines on the evaluation suite (``evaluation/``). Ctrl-C saves the model and exits cleanly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from agents.training import ALGOS, VEC_ENVS
+
+    p = argparse.ArgumentParser(prog="train.py", description=__doc__.splitlines()[0])
+    p.add_argument("--algo", default="sac", choices=list(ALGOS), help="RL algorithm")
+    p.add_argument("--env", default="TruckRoll-v0", help="environment id")
+    p.add_argument("-n", "--n-timesteps", type=int, default=None, help="overrides the yml budget")
+    p.add_argument("--seed", type=int, default=0, help="random seed (training envs: seed + i)")
+    p.add_argument("-f", "--log-folder", default="logs", help="root of the run folders")
+    p.add_argument("--eval-freq", type=int, default=10_000, help="evaluate every N steps (0: never)")
+    p.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation")
+    p.add_argument("--save-freq", type=int, default=-1, help="checkpoint every N steps (-1: never)")
+    p.add_argument("-tb", "--tensorboard-log", default=None, help="TensorBoard folder (default: in the run)")
+    p.add_argument("--hyperparams", nargs="*", default=None, metavar="KEY:VALUE",
+                   help="override hyperparameters, e.g. learning_rate:0.001")  # fmt: skip
+    p.add_argument("--conf-file", default=None, help="a yml file instead of hyperparams/<algo>.yml")
+    p.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY:VALUE",
+                   help="env arguments, e.g. randomize:True action_mode:'independent'")  # fmt: skip
+    p.add_argument("--n-envs", type=int, default=None, help="number of training envs")
+    p.add_argument("--vec-env", default="batched", choices=list(VEC_ENVS), help="vec env type")
+    p.add_argument("-i", "--trained-agent", default=None, help="resume from this model or run")
+    p.add_argument("--device", default="cpu", help="torch device")
+    p.add_argument("-P", "--progress", action="store_true", help="show a progress bar")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (1 is steadiest here)")
+    p.add_argument("--no-final-evaluation", action="store_true",
+                   help="skip the comparison with the baselines at the end")  # fmt: skip
+    p.add_argument("--verbose", type=int, default=1, help="SB3 verbosity")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # python-control's lqr is steadier so
+    from agents.training import RunSpec, parse_key_values, train
+
+    args = build_parser().parse_args(argv)
+    try:
+        spec = RunSpec(
+            algo=args.algo, env_id=args.env, n_timesteps=args.n_timesteps, seed=args.seed,
+            log_folder=args.log_folder, eval_freq=args.eval_freq,
+            eval_episodes=args.eval_episodes, save_freq=args.save_freq,
+            tensorboard_log=args.tensorboard_log,
+            hyperparams=parse_key_values(args.hyperparams, "--hyperparams"),
+            conf_file=args.conf_file, env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"),
+            n_envs=args.n_envs, vec_env=args.vec_env, trained_agent=args.trained_agent,
+            device=args.device, progress=args.progress, threads=args.threads,
+            final_evaluation=not args.no_final_evaluation, verbose=args.verbose,
+        )  # fmt: skip
+        run = train(spec)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"run folder: {run}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -89,7 +89,8 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     and the reward is ``1 - min(cost, 1)``, in [0, 1]; the step on which a wheel lifts off earns 0.
     Every surviving step is worth at least as much as none, so ending the episode early can never
     pay (a negative cost with a finite lift-off penalty teaches a policy to roll over early).
-    Defaults ``w_R = 1, w_s = 0.1, w_i = 0.01, w_v = 0.5`` (:class:`RewardWeights`); the LQR
+    Defaults ``w_R = 1, w_s = 0.1, w_i = 0.01, w_v = 1`` (:class:`RewardWeights`: a step past
+    the bump stop earns nothing); the LQR
     baseline is designed on the same quadratic form. ``info`` holds every term
     (``cost_load_transfer``, ``cost_suspension``, ``cost_current``, ``cost_violation``, ``cost``),
     with ``R_f, R_r, phi, a_y, delta_f, F_act`` (N, per actuator), ``currents`` (A), ``speed``

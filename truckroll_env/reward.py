@@ -39,7 +39,7 @@ class RewardWeights(_Params):
     load_transfer: float = _param(1.0, "-", _ASSUMED, _NN)
     suspension: float = _param(0.1, "-", _ASSUMED, _NN)
     current: float = _param(0.01, "-", _ASSUMED, _NN)
-    violation: float = _param(0.5, "- per step", _ASSUMED, _NN)
+    violation: float = _param(1.0, "- per step", _ASSUMED, _NN)  # a step past the bump stop earns 0
 
 
 def stage_cost(

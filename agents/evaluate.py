@@ -4,8 +4,17 @@
 
 Every policy drives the same plant through the same cases (:mod:`agents.suite`): the given
 checkpoints (with their normalisation statistics), zero current (valves closed), LQR, LQR with
-steering feedforward, the truck without actuators (passive, simulated from the model), and the
-clairvoyant bound (the optimal current sequence of each case, replayed through the env). Output:
+steering feedforward, the truck without actuators (passive, simulated from the model), and two
+clairvoyant bounds (:mod:`agents.oracle`):
+
+* ``bound``: the optimal current sequence of each case within every limit, the relief valves
+  never opening; replayed through the env. The ratio column is measured against it.
+* ``bound_relaxed``: the same LP with a free pressure reset at every step, which no env policy can
+  beat (the env's relief valve discards excess pressure at no cost, which a policy could exploit
+  to go below ``bound``: the ``relief steps`` column shows who does). Its peak only: its pressure
+  resets are not a physical current sequence.
+
+Output:
 a markdown table on stdout, ``summary.csv``, ``episodes.csv`` and ``evaluation.json`` in ``--out``,
 and time-history plots of chosen cases.
 """
@@ -30,7 +39,7 @@ from agents.suite import Case, suite
 from truckroll_env.reward import reward_from_cost, stage_cost
 from truckroll_env.units import DEG
 
-BASELINES = ("passive", "zero", "lqr", "lqr_ff", "bound")
+BASELINES = ("passive", "zero", "lqr", "lqr_ff", "bound", "bound_relaxed")
 HISTORY_KEYS = ("t", "delta_f", "R_f", "R_r", "phi", "currents")
 
 
@@ -44,6 +53,7 @@ class EpisodeResult:
     rollover: bool
     violation_steps: int
     peak_roll_deg: float
+    relief_steps: int
     rms_current_mA: float
     hydraulic_energy_J: float
     episode_return: float
@@ -59,7 +69,7 @@ def run_episode(env: gym.Env, policy: BasePolicy, case: Case) -> EpisodeResult:
     act = core.config.actuator
     dt = core.dt
     hist: dict[str, list[Any]] = {k: [] for k in HISTORY_KEYS}
-    energy, ret, steps, violations = 0.0, 0.0, 0, 0
+    energy, ret, steps, violations, relief = 0.0, 0.0, 0, 0, 0
     peak, peak_roll, lift_off = 0.0, 0.0, False
     done = False
     while not done:
@@ -71,6 +81,7 @@ def run_episode(env: gym.Env, policy: BasePolicy, case: Case) -> EpisodeResult:
         ret += float(reward)
         steps += 1
         violations += int(info["travel_violation"])
+        relief += int(info["relief_active"])
         peak = max(peak, abs(info["R_f"]), abs(info["R_r"]))
         peak_roll = max(peak_roll, abs(info["phi"]))
         lift_off = lift_off or info["lift_off"]
@@ -85,6 +96,7 @@ def run_episode(env: gym.Env, policy: BasePolicy, case: Case) -> EpisodeResult:
         rollover=bool(lift_off),
         violation_steps=violations,
         peak_roll_deg=peak_roll / DEG,
+        relief_steps=relief,
         rms_current_mA=float(np.sqrt(np.mean(currents**2)) * 1e3),
         hydraulic_energy_J=energy,
         episode_return=ret,
@@ -117,6 +129,7 @@ def run_passive(env: gym.Env, case: Case) -> EpisodeResult:
         rollover=bool(lift.any()),
         violation_steps=int(terms["travel_violation"].sum()),
         peak_roll_deg=float(np.abs(sim["phi"]).max() / DEG),
+        relief_steps=0,
         rms_current_mA=float("nan"),
         hydraulic_energy_J=float("nan"),
         episode_return=float(rewards[:n].sum()),
@@ -127,17 +140,27 @@ def run_passive(env: gym.Env, case: Case) -> EpisodeResult:
     )
 
 
-def run_bound(env: gym.Env, case: Case) -> EpisodeResult:
-    """The clairvoyant bound of the case, replayed through the env."""
+def run_bound(env: gym.Env, case: Case, relax_relief: bool = False) -> EpisodeResult:
+    """The clairvoyant bound of the case: replayed through the env, or (relaxed) as the LP says."""
     from agents.oracle import ReplayPolicy, clairvoyant_bound
 
     env.reset(seed=case.seed, options=case.options)
     core = env.unwrapped
     steps = env.spec.max_episode_steps if env.spec and env.spec.max_episode_steps else 500
-    result = clairvoyant_bound(core.episode, core.config, steps=steps)
-    policy = ReplayPolicy(result, observation_dim=env.observation_space.shape[0],
-                          action_mode=core.config.action_mode)  # fmt: skip
-    return run_episode(env, policy, case)
+    result = clairvoyant_bound(core.episode, core.config, steps=steps, relax_relief=relax_relief)
+    if not relax_relief:
+        policy = ReplayPolicy(result, observation_dim=env.observation_space.shape[0],
+                              action_mode=core.config.action_mode)  # fmt: skip
+        return run_episode(env, policy, case)
+    nan = float("nan")
+    return EpisodeResult(
+        policy="bound_relaxed", case=case.name, peak_R=result.peak, rollover=result.peak >= 1.0,
+        violation_steps=0, peak_roll_deg=float(np.abs(result.phi).max() / DEG), relief_steps=0,
+        rms_current_mA=nan, hydraulic_energy_J=nan, episode_return=nan, steps=steps,
+        history={"t": result.time[1:], "delta_f": core.episode.steering[1 : steps + 1],
+                 "R_f": result.R_f[1:], "R_r": result.R_r[1:], "phi": result.phi[1:],
+                 "currents": result.currents},
+    )  # fmt: skip
 
 
 def evaluate(
@@ -158,8 +181,8 @@ def evaluate(
             for case in cases:
                 if entry == "passive":
                     results.append(run_passive(env, case))
-                elif entry == "bound":
-                    results.append(run_bound(env, case))
+                elif entry in ("bound", "bound_relaxed"):
+                    results.append(run_bound(env, case, relax_relief=entry == "bound_relaxed"))
                 else:
                     policy = make_baseline(entry, env.unwrapped)
                     policy.name = entry
@@ -189,6 +212,7 @@ def summarise(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
             "rollovers": int(sum(r.rollover for r in rs)),
             "violation_episodes": int(sum(r.violation_steps > 0 for r in rs)),
             "mean_peak_roll_deg": float(np.mean([r.peak_roll_deg for r in rs])),
+            "relief_steps": int(sum(r.relief_steps for r in rs)),
             "rms_current_mA": float(np.mean([r.rms_current_mA for r in rs])),
             "hydraulic_energy_J": float(np.mean([r.hydraulic_energy_J for r in rs])),
             "mean_return": float(np.mean([r.episode_return for r in rs])),
@@ -204,6 +228,7 @@ _COLUMNS = [
     ("rollovers", "rollovers", "{}"),
     ("violation_episodes", "travel-limit episodes", "{}"),
     ("mean_peak_roll_deg", "peak roll (deg)", "{:.2f}"),
+    ("relief_steps", "relief steps", "{}"),
     ("rms_current_mA", "rms current (mA)", "{:.2f}"),
     ("hydraulic_energy_J", "hydraulic energy (J)", "{:.0f}"),
     ("mean_return", "mean return", "{:.1f}"),
@@ -264,7 +289,7 @@ def plot_case(results: Sequence[EpisodeResult], case: str, path: Path) -> None:
         axes[2].plot(h["t"], h["R_r"], label=r.policy)
         axes[3].plot(h["t"], np.asarray(h["phi"]) / DEG, label=r.policy)
         currents = np.asarray(h["currents"])
-        if r.policy != "passive":
+        if r.policy not in ("passive", "bound_relaxed"):
             # antisymmetric part per axle, (i_right - i_left) / 2, in mA
             axes[4].plot(h["t"], (currents[:, 1] - currents[:, 0]) / 2 * 1e3, label=f"{r.policy} front")
     for ax, label in zip(axes[1:], ("R_f", "R_r", "body roll (deg)", "front current (mA)"), strict=True):

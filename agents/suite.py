@@ -69,5 +69,7 @@ def suite(names: list[str] | None = None) -> tuple[Case, ...]:
     by_name = {c.name: c for c in EVAL_SUITE}
     unknown = [n for n in names if n not in by_name]
     if unknown:
-        raise ValueError(f"unknown case {', '.join(unknown)}; valid cases: {', '.join(by_name)}")
+        raise ValueError(
+            f"unknown case {', '.join(map(repr, unknown))}; valid cases: {', '.join(by_name)}"
+        )
     return tuple(by_name[n] for n in names)

@@ -27,10 +27,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-n", "--n-timesteps", type=int, default=None, help="overrides the yml budget")
     p.add_argument("--seed", type=int, default=0, help="random seed (training envs: seed + i)")
     p.add_argument("-f", "--log-folder", default="logs", help="root of the run folders")
-    p.add_argument("--eval-freq", type=int, default=10_000, help="evaluate every N steps (0: never)")
+    p.add_argument(
+        "--eval-freq", type=int, default=10_000, help="evaluate every N steps (0: never)"
+    )
     p.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation")
     p.add_argument("--save-freq", type=int, default=-1, help="checkpoint every N steps (-1: never)")
-    p.add_argument("-tb", "--tensorboard-log", default=None, help="TensorBoard folder (default: in the run)")
+    p.add_argument(
+        "-tb", "--tensorboard-log", default=None, help="TensorBoard folder (default: in the run)"
+    )
     p.add_argument("--hyperparams", nargs="*", default=None, metavar="KEY:VALUE",
                    help="override hyperparameters, e.g. learning_rate:0.001")  # fmt: skip
     p.add_argument("--conf-file", default=None, help="a yml file instead of hyperparams/<algo>.yml")

@@ -134,9 +134,14 @@ def run_passive(env: gym.Env, case: Case) -> EpisodeResult:
         hydraulic_energy_J=float("nan"),
         episode_return=float(rewards[:n].sum()),
         steps=n,
-        history={"t": np.asarray(sim["t"])[1:], "delta_f": np.asarray(sim["delta_f"])[1:],
-                 "R_f": R[:, 0], "R_r": R[:, 1], "phi": np.asarray(sim["phi"])[1:],
-                 "currents": np.zeros((n, 4))},  # fmt: skip
+        history={
+            "t": np.asarray(sim["t"])[1:],
+            "delta_f": np.asarray(sim["delta_f"])[1:],
+            "R_f": R[:, 0],
+            "R_r": R[:, 1],
+            "phi": np.asarray(sim["phi"])[1:],
+            "currents": np.zeros((n, 4)),
+        },  # fmt: skip
     )
 
 
@@ -291,8 +296,12 @@ def plot_case(results: Sequence[EpisodeResult], case: str, path: Path) -> None:
         currents = np.asarray(h["currents"])
         if r.policy not in ("passive", "bound_relaxed"):
             # antisymmetric part per axle, (i_right - i_left) / 2, in mA
-            axes[4].plot(h["t"], (currents[:, 1] - currents[:, 0]) / 2 * 1e3, label=f"{r.policy} front")
-    for ax, label in zip(axes[1:], ("R_f", "R_r", "body roll (deg)", "front current (mA)"), strict=True):
+            axes[4].plot(
+                h["t"], (currents[:, 1] - currents[:, 0]) / 2 * 1e3, label=f"{r.policy} front"
+            )
+    for ax, label in zip(
+        axes[1:], ("R_f", "R_r", "body roll (deg)", "front current (mA)"), strict=True
+    ):
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     for ax in axes[1:3]:
@@ -335,11 +344,15 @@ def evaluate_paths(
 def main(argv: Sequence[str] | None = None) -> int:
     from agents.training import parse_key_values
 
-    parser = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m agents.evaluate", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("checkpoints", nargs="*", help="run folders or model .zip files")
     parser.add_argument("--out", type=Path, default=None, help="folder for CSV, JSON and plots")
     parser.add_argument("--cases", nargs="*", default=None, help="a subset of the suite's cases")
-    parser.add_argument("--baselines", nargs="*", default=list(BASELINES), help="baselines to include")
+    parser.add_argument(
+        "--baselines", nargs="*", default=list(BASELINES), help="baselines to include"
+    )
     parser.add_argument("--plot", nargs="*", default=["dlc_80"], help="cases to plot (needs --out)")
     parser.add_argument("--env-kwargs", nargs="*", default=None, help="plant arguments, key:value")
     parser.add_argument("--device", default="cpu")

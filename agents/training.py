@@ -194,11 +194,15 @@ def make_vec_env(
         venv = cls([factory(i) for i in range(n_envs)])
     venv.seed(seed)
     if residual:
-        venv = ResidualVecEnv(venv, make_residual_base(residual, env_id, env_kwargs), residual.get("scale", 0.3))
+        venv = ResidualVecEnv(
+            venv, make_residual_base(residual, env_id, env_kwargs), residual.get("scale", 0.3)
+        )
     return venv
 
 
-def make_residual_base(residual: Mapping[str, Any], env_id: str, env_kwargs: Mapping[str, Any]) -> Any:
+def make_residual_base(
+    residual: Mapping[str, Any], env_id: str, env_kwargs: Mapping[str, Any]
+) -> Any:
     """The baseline policy under a residual agent (``residual: {base: lqr_ff, scale: 0.3}``)."""
     from agents.baselines import make_baseline
 
@@ -245,7 +249,10 @@ class SaveWithStats(BaseCallback):
         self.save_freq, self.folder = save_freq, folder
 
     def _on_step(self) -> bool:
-        if self.save_freq > 0 and self.n_calls % max(self.save_freq // self.training_env.num_envs, 1) == 0:
+        if (
+            self.save_freq > 0
+            and self.n_calls % max(self.save_freq // self.training_env.num_envs, 1) == 0
+        ):
             self.folder.mkdir(parents=True, exist_ok=True)
             save_model(self.model, self.folder / f"step_{self.num_timesteps}.zip")
         return True
@@ -311,7 +318,9 @@ class RolloverMetrics(BaseCallback):
         return True
 
 
-def build_model(spec: RunSpec, params: dict[str, Any], venv: VecEnv, tb_dir: str | None) -> BaseAlgorithm:
+def build_model(
+    spec: RunSpec, params: dict[str, Any], venv: VecEnv, tb_dir: str | None
+) -> BaseAlgorithm:
     algo_kwargs = {k: v for k, v in params.items() if k not in RUN_KEYS}
     if "policy_kwargs" in algo_kwargs:
         algo_kwargs["policy_kwargs"] = _policy_kwargs(algo_kwargs["policy_kwargs"])
@@ -358,7 +367,9 @@ def train(spec: RunSpec) -> Path:
     with open(run / "config.yml", "w") as f:
         yaml.safe_dump(_plain(config), f, sort_keys=False)
 
-    venv = make_vec_env(spec.env_id, n_envs, spec.seed + TRAIN_SEED_OFFSET, env_kwargs, spec.vec_env, residual)
+    venv = make_vec_env(
+        spec.env_id, n_envs, spec.seed + TRAIN_SEED_OFFSET, env_kwargs, spec.vec_env, residual
+    )
     venv = normalise(venv, params.get("normalize", False), gamma, training=True)
     tb_dir = spec.tensorboard_log or str(run / "tb")
     if spec.trained_agent:

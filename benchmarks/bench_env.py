@@ -31,29 +31,27 @@ def rate_single(seconds: float) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def rate_batched(num_envs: int, seconds: float) -> float:
-    venv = gym.make_vec("TruckRoll-v0", num_envs=num_envs, vectorization_mode="vector_entry_point")
-    venv.reset(seed=0)
+def _rate(step, num_envs: int, seconds: float) -> float:
     rng = np.random.default_rng(0)
     actions = rng.uniform(-0.3, 0.3, (64, num_envs, 4)).astype(np.float32)
     steps, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
-        venv.step(actions[steps % 64])
+        step(actions[steps % 64])
         steps += 1
     return steps * num_envs / (time.perf_counter() - start)
+
+
+def rate_batched(num_envs: int, seconds: float) -> float:
+    venv = gym.make_vec("TruckRoll-v0", num_envs=num_envs, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    return _rate(venv.step, num_envs, seconds)
 
 
 def rate_sb3(num_envs: int, seconds: float) -> float:
     venv = TruckRollSB3VecEnv(num_envs=num_envs)
     venv.seed(0)
     venv.reset()
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-0.3, 0.3, (64, num_envs, 4)).astype(np.float32)
-    steps, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        venv.step(actions[steps % 64])
-        steps += 1
-    return steps * num_envs / (time.perf_counter() - start)
+    return _rate(venv.step, num_envs, seconds)
 
 
 def main() -> None:
@@ -62,8 +60,12 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=3.0)
     args = parser.parse_args()
     print(f"single env:               {rate_single(args.seconds):12,.0f} steps/s")
-    print(f"batched env, N = {args.num_envs:5d}:  {rate_batched(args.num_envs, args.seconds):12,.0f} steps/s")
-    print(f"SB3 adapter, N = {args.num_envs:5d}:  {rate_sb3(args.num_envs, args.seconds):12,.0f} steps/s")
+    print(
+        f"batched env, N = {args.num_envs:5d}:  {rate_batched(args.num_envs, args.seconds):12,.0f} steps/s"
+    )
+    print(
+        f"SB3 adapter, N = {args.num_envs:5d}:  {rate_sb3(args.num_envs, args.seconds):12,.0f} steps/s"
+    )
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from truckroll_env.model import (
@@ -12,6 +12,7 @@ from truckroll_env.model import (
     STATE_NAMES,
     VARIANTS,
     TruckModel,
+    is_statically_roll_stable,
     main,
     simulate,
 )
@@ -266,10 +267,24 @@ def test_law4_stability_over_physical_parameters(
         C_f=p.C_f * cornering,
         C_r=p.C_r * cornering,
     )
+    # "any physical parameters" means a truck that stands up: with a sprung gravity moment
+    # m_s g h beyond its roll stiffness it falls over at rest (see the test below)
+    assume(is_statically_roll_stable(veh))
     a = ActuatorParams()
     act = a.replace(K_p=a.K_p * leakage, C_tp=a.C_tp * leakage, beta_e=a.beta_e * bulk)
     model = TruckModel(kmh_to_ms(speed_kmh), vehicle=veh, actuator=act)
     assert model.eigenvalues()[0].real < 0
+
+
+def test_law4_needs_a_statically_roll_stable_truck() -> None:
+    # found by hypothesis: twice the payload, twice the CG height, half the roll stiffness
+    p = VehicleParams()
+    top_heavy = p.replace(m_s=2 * p.m_s, I_xx=2 * p.I_xx, I_zz=2 * p.I_zz, h=2 * p.h,
+                          k_f=p.k_f / 2, k_r=p.k_r / 2)  # fmt: skip
+    assert is_statically_roll_stable(p) and not is_statically_roll_stable(top_heavy)
+    for speed_kmh in (10.0, 80.0):
+        lam = TruckModel(kmh_to_ms(speed_kmh), vehicle=top_heavy).eigenvalues()
+        assert lam[0].real > 0 and abs(lam[0].imag) < 1e-9  # it falls over: a real unstable root
 
 
 # -- the published variant's instability with low-leakage actuators ------------------------------

@@ -394,6 +394,28 @@ class TruckModel:
         )
 
 
+def static_roll_stiffness(vehicle: VehicleParams) -> np.ndarray:
+    """The roll stiffness matrix (N m/rad) of ``(phi, phi_uf, phi_ur)`` standing still, gravity in.
+
+    The truck is statically roll-stable (it stands up on its suspension and tyres) exactly when
+    this matrix is positive definite; the linear model's stability (spec s.6, law 4) needs it.
+    """
+    v = vehicle
+    g = v.g
+    return np.array(
+        [
+            [v.k_f + v.k_r - v.m_s * g * v.h, -v.k_f, -v.k_r],
+            [-v.k_f, v.k_tf + v.k_f - v.m_uf * g * v.h_uf, 0.0],
+            [-v.k_r, 0.0, v.k_tr + v.k_r - v.m_ur * g * v.h_ur],
+        ]
+    )
+
+
+def is_statically_roll_stable(vehicle: VehicleParams) -> bool:
+    """True when :func:`static_roll_stiffness` is positive definite."""
+    return bool(np.all(np.linalg.eigvalsh(static_roll_stiffness(vehicle)) > 0))
+
+
 def simulate(
     model: TruckModel,
     dt: float,

@@ -199,33 +199,29 @@ class TruckRollVectorEnv(VectorEnv):
         done = terminated | truncated
         mode = self.metadata["autoreset_mode"]
         if mode == AutoresetMode.NEXT_STEP and restart.any():
-            for i in np.flatnonzero(restart):
-                self._reset_one(int(i), None, None)
-            zero = np.zeros((restart.sum(), 4))
-            out_r = sim.plant_outputs(
-                self.state[restart], self._C[restart], self._D1[restart], self._D2[restart],
-                self._steering[restart, 0], zero,
-            )  # fmt: skip
-            obs[restart] = self._observe(out_r, restart)
+            obs[restart] = self._restart(restart)
             rewards[restart] = 0.0
             terminated[restart] = truncated[restart] = False
             done[restart] = False
         if mode == AutoresetMode.SAME_STEP and done.any():
             infos["final_obs"] = np.where(done[:, None], obs, 0.0).astype(np.float32)
             infos["_final_obs"] = done.copy()
-            for i in np.flatnonzero(done):
-                self._reset_one(int(i), None, None)
-            zero = np.zeros((done.sum(), 4))
-            out_r = sim.plant_outputs(
-                self.state[done], self._C[done], self._D1[done], self._D2[done],
-                self._steering[done, 0], zero,
-            )  # fmt: skip
-            obs[done] = self._observe(out_r, done)
+            obs[done] = self._restart(done)
         else:
             self._needs_reset = done
         for key in INFO_KEYS:
             infos[f"_{key}"] = np.ones(self.num_envs, bool)
         return obs, rewards, terminated, truncated, infos
+
+    def _restart(self, mask: np.ndarray) -> np.ndarray:
+        """Reset the masked trucks (their own generators) and return their first observations."""
+        for i in np.flatnonzero(mask):
+            self._reset_one(int(i), None, None)
+        outputs = sim.plant_outputs(
+            self.state[mask], self._C[mask], self._D1[mask], self._D2[mask],
+            self._steering[mask, 0], np.zeros((int(mask.sum()), 4)),
+        )  # fmt: skip
+        return self._observe(outputs, mask)
 
     def _observe(self, outputs: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
         idx = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)

@@ -99,6 +99,20 @@ def _load_stats(path: Path | None) -> VecNormalize | None:
     return stats
 
 
+def _canonical(value: Any) -> Any:
+    """Compare settings across a YAML round-trip: sequences as tuples, numbers as floats."""
+    if isinstance(value, (list, tuple)):
+        return tuple(_canonical(v) for v in value)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def plant_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The env arguments that define the plant and the episodes (all but the interface)."""
+    return {k: v for k, v in env_kwargs.items() if k not in INTERFACE_KWARGS and k != "randomize"}
+
+
 def _env_defaults() -> dict[str, Any]:
     import inspect
 
@@ -136,7 +150,7 @@ class CheckpointPolicy(BasePolicy):
                 continue
             trained = trained_kwargs.get(key, defaults.get(key))
             evaluated = suite_kwargs.get(key, defaults.get(key))
-            if trained != evaluated:
+            if _canonical(trained) != _canonical(evaluated):
                 raise ValueError(
                     f"checkpoint {self.name} was trained with {key}={trained!r}, "
                     f"the evaluation runs {key}={evaluated!r}"
@@ -180,18 +194,41 @@ class CheckpointPolicy(BasePolicy):
 
 
 def load_for_training(
-    path: str | os.PathLike[str], algo: str, venv: VecEnv, device: str, tensorboard_log: str
+    path: str | os.PathLike[str],
+    algo: str,
+    venv: VecEnv,
+    device: str,
+    tensorboard_log: str,
+    seed: int | None = None,
+    algo_kwargs: dict[str, Any] | None = None,
 ) -> BaseAlgorithm:
-    """Resume: load a model onto the new training env and restore its statistics (``-i``)."""
+    """Resume (``-i``): the model on the new training env, with its statistics, the run's
+    hyperparameters (all but the network's architecture), the seed and, for off-policy
+    algorithms, the replay buffer saved beside it."""
+    from agents.training import replay_buffer_path
+
     files = resolve(path)
     trained_algo = files.config.get("args", {}).get("algo")
     if trained_algo and trained_algo != algo:
         raise ValueError(f"checkpoint {files.label} is a {trained_algo} model, not {algo}")
     if isinstance(venv, VecNormalize):
         stats = _load_stats(files.vecnormalize)
-        if stats is not None:
-            venv.obs_rms = stats.obs_rms
-            venv.ret_rms = stats.ret_rms
-    model = _load_model(files, device, env=venv)
-    model.tensorboard_log = tensorboard_log
+        if stats is None:
+            raise ValueError(
+                f"checkpoint {files.label} has no normalisation statistics "
+                f"({files.model.stem}_vecnormalize.pkl) but the run normalises observations"
+            )
+        venv.obs_rms = stats.obs_rms
+        venv.ret_rms = stats.ret_rms
+    kwargs = {k: v for k, v in (algo_kwargs or {}).items() if k != "policy_kwargs"}
+    from agents.training import ALGOS
+
+    try:
+        model = ALGOS[algo].load(files.model, env=venv, device=device, seed=seed,
+                                 tensorboard_log=tensorboard_log, **kwargs)  # fmt: skip
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ValueError(f"cannot resume from {str(files.model)!r}: {exc}") from None
+    buffer = replay_buffer_path(files.model)
+    if hasattr(model, "load_replay_buffer") and buffer.is_file():
+        model.load_replay_buffer(buffer)
     return model

@@ -9,10 +9,17 @@ clairvoyant bounds (:mod:`agents.oracle`):
 
 * ``bound``: the optimal current sequence of each case within every limit, the relief valves
   never opening; replayed through the env. The ratio column is measured against it.
-* ``bound_relaxed``: the same LP with a free pressure reset at every step, which no env policy can
-  beat (the env's relief valve discards excess pressure at no cost, which a policy could exploit
-  to go below ``bound``: the ``relief steps`` column shows who does). Its peak only: its pressure
-  resets are not a physical current sequence.
+* ``bound_relaxed``: the same LP with a free pressure reset at every step, which no env policy that
+  stays inside the suspension-travel limit can beat (the env's relief valve discards excess
+  pressure at no cost, which a policy could exploit to go below ``bound``: the ``relief steps``
+  column shows who does; a policy that crosses the travel limit, shown in ``travel-limit
+  episodes``, can go below both). Its peak only: its pressure resets are not a physical current
+  sequence.
+
+Energy is the hydraulic supply energy ``sum_j integral P_s |Q_L,j| dt`` (J), what a constant-
+pressure supply delivers to the four valves; the r.m.s. current is taken over the fixed episode
+length (an episode that ends early counts zero current after its end), so that both compare
+across policies.
 
 Output:
 a markdown table on stdout, ``summary.csv``, ``episodes.csv`` and ``evaluation.json`` in ``--out``,
@@ -77,7 +84,7 @@ def run_episode(env: gym.Env, policy: BasePolicy, case: Case) -> EpisodeResult:
         obs, reward, terminated, truncated, info = env.step(action)
         x = core.state
         flows = act.K_x * x[7::2] - act.K_p * x[6::2]  # load flow per actuator, m^3/s
-        energy += dt * float(np.sum(np.abs(flows * x[6::2])))  # valve power |Q_L dP|, W
+        energy += dt * act.P_s * float(np.sum(np.abs(flows)))  # supply power P_s |Q_L|, W
         ret += float(reward)
         steps += 1
         violations += int(info["travel_violation"])
@@ -89,6 +96,7 @@ def run_episode(env: gym.Env, policy: BasePolicy, case: Case) -> EpisodeResult:
             hist[key].append(info["time"] if key == "t" else info[key])
         done = terminated or truncated
     currents = np.array(hist["currents"])
+    horizon = max(env.spec.max_episode_steps or steps, steps) if env.spec else steps
     return EpisodeResult(
         policy=getattr(policy, "name", type(policy).__name__),
         case=case.name,
@@ -97,7 +105,7 @@ def run_episode(env: gym.Env, policy: BasePolicy, case: Case) -> EpisodeResult:
         violation_steps=violations,
         peak_roll_deg=peak_roll / DEG,
         relief_steps=relief,
-        rms_current_mA=float(np.sqrt(np.mean(currents**2)) * 1e3),
+        rms_current_mA=float(np.sqrt(np.sum(currents**2) / (horizon * currents.shape[1])) * 1e3),
         hydraulic_energy_J=energy,
         episode_return=ret,
         steps=steps,
@@ -219,7 +227,7 @@ def summarise(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
             "mean_peak_roll_deg": float(np.mean([r.peak_roll_deg for r in rs])),
             "relief_steps": int(sum(r.relief_steps for r in rs)),
             "rms_current_mA": float(np.mean([r.rms_current_mA for r in rs])),
-            "hydraulic_energy_J": float(np.mean([r.hydraulic_energy_J for r in rs])),
+            "supply_energy_kJ": float(np.mean([r.hydraulic_energy_J for r in rs])) / 1e3,
             "mean_return": float(np.mean([r.episode_return for r in rs])),
             "peak_R_vs_bound": float(peaks.mean() / bound_mean) if bound else float("nan"),
         })  # fmt: skip
@@ -235,7 +243,7 @@ _COLUMNS = [
     ("mean_peak_roll_deg", "peak roll (deg)", "{:.2f}"),
     ("relief_steps", "relief steps", "{}"),
     ("rms_current_mA", "rms current (mA)", "{:.2f}"),
-    ("hydraulic_energy_J", "hydraulic energy (J)", "{:.0f}"),
+    ("supply_energy_kJ", "supply energy (kJ)", "{:.1f}"),
     ("mean_return", "mean return", "{:.1f}"),
     ("peak_R_vs_bound", "peak / bound", "{:.2f}"),
 ]

@@ -233,12 +233,21 @@ def vecnormalize_path(model_path: str | os.PathLike[str]) -> Path:
     return p.with_name(p.name.removesuffix(".zip") + VECNORM_SUFFIX)
 
 
-def save_model(model: BaseAlgorithm, path: Path) -> None:
-    """Save ``path`` (a ``.zip``) and, where the env is normalised, its statistics beside it."""
+def replay_buffer_path(model_path: str | os.PathLike[str]) -> Path:
+    """Where the replay buffer of ``X.zip`` lives (off-policy algorithms): ``X_replay_buffer.pkl``."""
+    p = Path(model_path)
+    return p.with_name(p.name.removesuffix(".zip") + "_replay_buffer.pkl")
+
+
+def save_model(model: BaseAlgorithm, path: Path, replay_buffer: bool = False) -> None:
+    """Save ``path`` (a ``.zip``) and, where the env is normalised, its statistics beside it;
+    with ``replay_buffer``, an off-policy algorithm's buffer too (to resume from it)."""
     model.save(path)
     venv = model.get_vec_normalize_env()
     if venv is not None:
         venv.save(str(vecnormalize_path(path)))
+    if replay_buffer and hasattr(model, "save_replay_buffer"):
+        model.save_replay_buffer(replay_buffer_path(path))
 
 
 class SaveWithStats(BaseCallback):
@@ -375,11 +384,14 @@ def train(spec: RunSpec) -> Path:
     if spec.trained_agent:
         from agents.checkpoint import load_for_training
 
-        model = load_for_training(spec.trained_agent, spec.algo, venv, spec.device, tb_dir)
+        algo_kwargs = {k: v for k, v in params.items() if k not in RUN_KEYS}
+        model = load_for_training(spec.trained_agent, spec.algo, venv, spec.device, tb_dir,
+                                  seed=spec.seed, algo_kwargs=algo_kwargs)  # fmt: skip
     else:
         model = build_model(spec, params, venv, tb_dir)
 
     callbacks: list[BaseCallback] = [RolloverMetrics()]
+    eval_env: VecEnv | None = None
     if spec.eval_freq > 0 and spec.eval_episodes > 0:
         # the same wrapper chain as training (sync_envs_normalization walks both in step)
         eval_kind = "dummy" if spec.vec_env == "subproc" else spec.vec_env
@@ -414,15 +426,22 @@ def train(spec: RunSpec) -> Path:
     except KeyboardInterrupt:
         interrupted = True
         print("\ninterrupted: saving the model", file=sys.stderr)
-    save_model(model, run / f"{spec.env_id}.zip")
+    save_model(model, run / f"{spec.env_id}.zip", replay_buffer=True)
     print(f"saved {run / (spec.env_id + '.zip')} after {model.num_timesteps} steps")
     if not (run / "best_model.zip").exists():  # no evaluation ran: the final model is the best
         save_model(model, run / "best_model.zip")
-    venv.close()
+    for env in (venv, eval_env):
+        try:
+            if env is not None:
+                env.close()
+        except (EOFError, BrokenPipeError, ConnectionResetError):
+            pass  # Ctrl-C also reached the subprocess workers
     if spec.final_evaluation and not interrupted:
+        from agents.checkpoint import plant_kwargs
         from agents.evaluate import evaluate_paths
 
-        evaluate_paths([str(run)], out=run / "evaluation", plot_cases=["dlc_80"])
+        evaluate_paths([str(run)], out=run / "evaluation", plot_cases=["dlc_80"],
+                       env_kwargs=plant_kwargs(env_kwargs))  # fmt: skip
     return run
 
 

@@ -321,3 +321,10 @@ def test_published_variant_is_available_and_unstable_at_zero_current() -> None:
 def test_step_before_reset_raises() -> None:
     with pytest.raises(gym.error.ResetNeeded):
         TruckRollEnv().step(np.zeros(4))
+
+
+def test_randomization_refuses_a_truck_that_would_fall_over() -> None:
+    # three times the CG height: m_s g h exceeds the roll stiffness, the truck tips at rest
+    env = TruckRollEnv(randomize=True, randomization=RandomizationRanges(cg_height=(3.0, 3.0)))
+    with pytest.raises(ValueError, match="statically roll-unstable truck .*h=3.450 m"):
+        env.reset(seed=0)

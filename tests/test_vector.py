@@ -12,6 +12,7 @@ from truckroll_env.sb3 import TruckRollSB3VecEnv
 from truckroll_env.vector import TruckRollVectorEnv
 
 N = 6
+DLC = {"manoeuvre": "dlc", "speed_kmh": 80, "target_peak_load_transfer": 0.8}
 STEPS = 100  # short episodes (steering starts at step 50), to cross several autoresets
 
 
@@ -85,10 +86,39 @@ def test_same_step_autoreset_returns_the_final_observation() -> None:
         _, _, _, truncated, infos = venv.step(np.zeros((3, 4)))
         assert not truncated.any() and "final_obs" not in infos
     obs, _, _, truncated, infos = venv.step(np.zeros((3, 4)))
-    assert truncated.all() and infos["_final_obs"].all()
+    assert truncated.all() and infos["_final_obs"].all() and infos["_final_info"].all()
     assert np.all(obs[:, :14] == 0.0)  # already reset: straight running, zero state
-    assert np.abs(infos["final_obs"]).max() > 0 or np.all(venv.step_count == 0)
-    assert np.all(venv.step_count == 0)
+    assert np.all(venv.step_count == 0) and not infos["_R_f"].any()
+    # the final observation is the one a single env shows after its 5th step
+    for i in range(3):
+        env = gym.make("TruckRoll-v0")
+        env.reset(seed=i)
+        for _ in range(5):
+            last, *_ = env.step(np.zeros(4, np.float32))
+        np.testing.assert_array_equal(infos["final_obs"][i], last)
+
+
+def test_next_step_restart_carries_no_stale_step_info() -> None:
+    venv = TruckRollVectorEnv(num_envs=2, max_episode_steps=3)
+    venv.reset(seed=0)
+    for _ in range(3):
+        _, _, _, truncated, infos = venv.step(np.zeros((2, 4)))
+    assert truncated.all() and infos["_R_f"].all()
+    _, rewards, terminated, truncated, infos = venv.step(np.zeros((2, 4)))  # the restart step
+    assert not (terminated.any() or truncated.any()) and np.all(rewards == 0.0)
+    assert not infos["_R_f"].any() and not infos["lift_off"].any() and np.all(infos["R_f"] == 0)
+
+
+def test_time_limit_truncates_on_a_lift_off_step_as_timelimit_does() -> None:
+    single = gym.make("TruckRoll-v0", action_mode="antisymmetric", max_episode_steps=67)
+    venv = TruckRollVectorEnv(num_envs=1, max_episode_steps=67, action_mode="antisymmetric")
+    single.reset(seed=0, options=DLC)
+    venv.reset(seed=0, options=DLC)
+    for _ in range(67):  # full current lifts a wheel on step 67 of this lane change
+        _, _, s_term, s_trunc, _ = single.step(np.ones(2, np.float32))
+        _, _, v_term, v_trunc, _ = venv.step(np.ones((1, 2), np.float32))
+        assert (s_term, s_trunc) == (bool(v_term[0]), bool(v_trunc[0]))
+    assert s_term and s_trunc
 
 
 def test_sb3_adapter_matches_the_batched_env_and_reports_rollovers() -> None:

@@ -51,7 +51,8 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Observation Space
 
     ``Box(-10, 10, float32)``: each signal divided by a fixed scale (values of order one; the clip
-    at +-10 is never reached before lift-off). ``observation="state"`` (default), shape ``(17,)``:
+    at +-10 is never reached before lift-off). The scales come from the nominal parameters, so with
+    ``randomize=True`` observations 4 and 5 read ``R`` of the nominal truck, not of the drawn one. ``observation="state"`` (default), shape ``(17,)``:
 
     | Num | Observation | Scale | Unit |
     |-----|-------------|-------|------|
@@ -59,7 +60,7 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     | 1 | yaw rate ``psi_dot`` | 0.5 | rad/s |
     | 2 | body roll ``phi`` | 10 deg | rad |
     | 3 | body roll rate ``phi_dot`` | 0.5 | rad/s |
-    | 4, 5 | axle roll ``phi_uf, phi_ur`` | roll at lift-off (obs = ``R_f, R_r``) | rad |
+    | 4, 5 | axle roll ``phi_uf, phi_ur`` | nominal roll at lift-off (obs = ``R_f, R_r``) | rad |
     | 6, 8, 10, 12 | pressure ``dP_fl, dP_fr, dP_rl, dP_rr`` | ``P_s`` | Pa |
     | 7, 9, 11, 13 | spool ``Xv_fl, ..., Xv_rr`` | ``K_v i_max`` | m |
     | 14 | steering angle ``delta_f`` | 0.1 | rad |

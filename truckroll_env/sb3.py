@@ -82,17 +82,18 @@ class TruckRollSB3VecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         assert self._actions is not None, "step_async() first"
         obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
-        self._peak_R = np.maximum(
-            self._peak_R, np.maximum(np.abs(infos["R_f"]), np.abs(infos["R_r"]))
-        )
         dones = terminated | truncated
+        step_info = infos["final_info"] if dones.any() else infos  # final_info: the ended ones
+        R_f = np.where(dones, step_info["R_f"], infos["R_f"])
+        R_r = np.where(dones, step_info["R_r"], infos["R_r"])
+        self._peak_R = np.maximum(self._peak_R, np.maximum(np.abs(R_f), np.abs(R_r)))
         info_list: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for i in np.flatnonzero(dones):
             info_list[i] = {
                 "terminal_observation": infos["final_obs"][i],
                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
                 "episode_peak_R": float(self._peak_R[i]),
-                "rollover": bool(infos["lift_off"][i]),
+                "rollover": bool(step_info["lift_off"][i]),
             }
             self._peak_R[i] = 0.0
         return obs, rewards.astype(np.float32), dones, info_list

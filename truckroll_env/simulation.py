@@ -19,7 +19,13 @@ from typing import Any
 import numpy as np
 
 from truckroll_env.manoeuvres import MANOEUVRES, Manoeuvre, check_manoeuvre, make_manoeuvre
-from truckroll_env.model import STATE_NAMES, TruckModel, check_speed, check_variant
+from truckroll_env.model import (
+    STATE_NAMES,
+    TruckModel,
+    check_speed,
+    check_variant,
+    is_statically_roll_stable,
+)
 from truckroll_env.params import ActuatorParams, VehicleParams
 from truckroll_env.reward import RewardWeights, reward_from_cost, stage_cost
 from truckroll_env.units import DEG, KMH
@@ -284,7 +290,7 @@ def _draw_vehicle(config: EnvConfig, rng: np.random.Generator) -> VehicleParams:
     ranges, p = config.randomization, config.vehicle
     payload = rng.uniform(*ranges.payload)
     cornering = rng.uniform(*ranges.cornering_stiffness)
-    return p.replace(
+    vehicle = p.replace(
         m_s=p.m_s * payload,
         I_xx=p.I_xx * payload,
         I_zz=p.I_zz * payload,
@@ -294,6 +300,12 @@ def _draw_vehicle(config: EnvConfig, rng: np.random.Generator) -> VehicleParams:
         C_f=p.C_f * cornering,
         C_r=p.C_r * cornering,
     )
+    if not is_statically_roll_stable(vehicle):  # it would fall over at rest: not a truck
+        raise ValueError(
+            f"randomization drew a statically roll-unstable truck (m_s={vehicle.m_s:.0f} kg, "
+            f"h={vehicle.h:.3f} m); narrow RandomizationRanges {ranges}"
+        )
+    return vehicle
 
 
 def steering_at(episode: Episode, step: int) -> tuple[float, float]:

@@ -180,10 +180,11 @@ class TruckRollVectorEnv(VectorEnv):
         terms = sim.evaluate_step(self.config, outputs, currents)
         rewards = terms["reward"].astype(np.float64)
         terminated = terms["terminated"].copy()
+        # as TimeLimit: the time limit truncates even on the step a wheel lifts off
         truncated = (
             np.zeros(self.num_envs, bool)
             if self.max_episode_steps is None
-            else (self.step_count >= self.max_episode_steps) & ~terminated
+            else self.step_count >= self.max_episode_steps
         )
         infos: dict[str, Any] = {
             "R_f": outputs[:, 0], "R_r": outputs[:, 1], "phi": outputs[:, 4],
@@ -192,6 +193,7 @@ class TruckRollVectorEnv(VectorEnv):
         }  # fmt: skip
         for name in (*COST_TERMS, "cost", "lift_off", "travel_violation"):
             infos[name] = terms[name]
+        valid = np.ones(self.num_envs, bool)  # which trucks' step infos are real steps
         obs = np.zeros((self.num_envs, self._scales.size), np.float32)
         running = ~restart  # a restarting truck's observation comes from its reset, below
         if running.any():
@@ -199,18 +201,26 @@ class TruckRollVectorEnv(VectorEnv):
         done = terminated | truncated
         mode = self.metadata["autoreset_mode"]
         if mode == AutoresetMode.NEXT_STEP and restart.any():
+            # the truck that ended last step is not stepped: it restarts, reward 0, no step info
             obs[restart] = self._restart(restart)
             rewards[restart] = 0.0
-            terminated[restart] = truncated[restart] = False
-            done[restart] = False
+            terminated[restart] = truncated[restart] = done[restart] = False
+            valid[restart] = False
+            for key in INFO_KEYS:
+                infos[key] = np.where(restart, np.zeros_like(infos[key]), infos[key])
         if mode == AutoresetMode.SAME_STEP and done.any():
+            # Gymnasium's layout: the last step's observation and info under final_*
             infos["final_obs"] = np.where(done[:, None], obs, 0.0).astype(np.float32)
             infos["_final_obs"] = done.copy()
+            infos["final_info"] = {key: infos[key].copy() for key in INFO_KEYS}
+            infos["final_info"].update({f"_{key}": done.copy() for key in INFO_KEYS})
+            infos["_final_info"] = done.copy()
             obs[done] = self._restart(done)
+            valid[done] = False
         else:
             self._needs_reset = done
         for key in INFO_KEYS:
-            infos[f"_{key}"] = np.ones(self.num_envs, bool)
+            infos[f"_{key}"] = valid.copy()
         return obs, rewards, terminated, truncated, infos
 
     def _restart(self, mask: np.ndarray) -> np.ndarray:

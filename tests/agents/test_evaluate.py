@@ -46,9 +46,9 @@ def test_zero_current_metrics_match_the_model(dlc80_results: list) -> None:
     assert zero.peak_R == pytest.approx(np.abs(R).max(), rel=1e-9)
     assert zero.peak_R == pytest.approx(0.884, abs=0.001)  # suite docs: 2.2 deg at 80 km/h
     assert zero.rms_current_mA == 0.0 and not zero.rollover and zero.steps == 500
-    # valves closed: Q_L = -K_p dP, so the valve power is K_p dP^2 per actuator
-    K_p = ActuatorParams().K_p
-    energy = 0.02 * K_p * float(np.sum(x[1:, 6::2] ** 2))
+    # valves closed: Q_L = -K_p dP, so the supply delivers P_s K_p |dP| per actuator
+    act = ActuatorParams()
+    energy = 0.02 * act.P_s * act.K_p * float(np.sum(np.abs(x[1:, 6::2])))
     assert zero.hydraulic_energy_J == pytest.approx(energy, rel=1e-9)
 
 
@@ -69,6 +69,10 @@ def test_bounds_order_the_policies(dlc80_results: list) -> None:
     assert r["bound_relaxed"].peak_R <= r["bound"].peak_R + 1e-9
     assert r["bound"].peak_R <= r["lqr_ff"].peak_R <= r["zero"].peak_R
     assert r["bound"].relief_steps == 0 and r["bound"].violation_steps == 0
+    # the r.m.s. current counts the whole 10 s horizon: sum of squares / (500 steps x 4)
+    currents = r["bound"].history["currents"]
+    rms = np.sqrt(np.sum(currents**2) / (500 * 4)) * 1e3
+    assert r["bound"].rms_current_mA == pytest.approx(rms, rel=1e-12)
     # the notes: about half of closed valves' peak at 80 km/h
     assert r["bound"].peak_R / r["zero"].peak_R == pytest.approx(0.5, abs=0.05)
 

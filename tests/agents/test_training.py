@@ -18,6 +18,7 @@ from agents.training import (
     load_hyperparams,
     next_run_folder,
     parse_key_values,
+    replay_buffer_path,
     train,
     vecnormalize_path,
 )
@@ -35,7 +36,7 @@ def tiny_spec(folder: Path, **overrides) -> RunSpec:
 @pytest.fixture(scope="module")
 def trained_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One tiny SAC run (residual on LQR-FF, antisymmetric actions, normalised observations)."""
-    return train(tiny_spec(tmp_path_factory.mktemp("logs")))
+    return train(tiny_spec(tmp_path_factory.mktemp("logs"), save_freq=600))
 
 
 def test_key_value_parsing_follows_rl_zoo3() -> None:
@@ -70,8 +71,11 @@ def test_run_folders_are_numbered(tmp_path: Path) -> None:
 def test_run_folder_holds_models_statistics_config_and_logs(trained_run: Path) -> None:
     for name in ("TruckRoll-v0.zip", "best_model.zip", "config.yml", "evaluations.npz"):
         assert (trained_run / name).is_file(), name
-    for model in ("TruckRoll-v0.zip", "best_model.zip"):
-        assert vecnormalize_path(trained_run / model).is_file()
+    for model in ("TruckRoll-v0.zip", "best_model.zip", "checkpoints/step_600.zip",
+                  "checkpoints/step_1200.zip"):  # fmt: skip
+        assert (trained_run / model).is_file(), model
+        assert vecnormalize_path(trained_run / model).is_file(), model
+    assert replay_buffer_path(trained_run / "TruckRoll-v0.zip").is_file()
     config = yaml.safe_load((trained_run / "config.yml").read_text())
     assert config["args"]["algo"] == "sac" and config["n_timesteps"] == 1200
     assert config["hyperparams"]["learning_starts"] == 100
@@ -120,7 +124,12 @@ def test_resume_continues_the_step_count(trained_run: Path, tmp_path: Path) -> N
                               trained_agent=str(trained_run / "TruckRoll-v0.zip")))  # fmt: skip
     from stable_baselines3 import SAC
 
-    assert SAC.load(resumed / "TruckRoll-v0.zip").num_timesteps == 1400
+    model = SAC.load(resumed / "TruckRoll-v0.zip")
+    assert model.num_timesteps == 1400
+    assert model.learning_starts == TINY["learning_starts"] and model.seed == 0
+    # the replay buffer came along: 1400 transitions from 2 envs fill 700 slots
+    model.load_replay_buffer(replay_buffer_path(resumed / "TruckRoll-v0.zip"))
+    assert model.replay_buffer.size() == 700
     with pytest.raises(ValueError, match="is a sac model, not td3"):
         train(tiny_spec(tmp_path, algo="td3", trained_agent=str(trained_run)))
 
@@ -154,5 +163,7 @@ def test_bad_checkpoints_give_clear_errors(trained_run: Path, tmp_path: Path, ca
         CheckpointPolicy(lone / "model.zip")
     with pytest.raises(ValueError, match="trained with dt=0.02, the evaluation runs dt=0.05"):
         CheckpointPolicy(trained_run, env_kwargs={"dt": 0.05})
+    # the same setting written another way (a tuple against YAML's list, an int) is accepted
+    CheckpointPolicy(trained_run, env_kwargs={"speed_range_kmh": (60, 100), "dt": 0.02})
     assert evaluate_main([str(tmp_path / "missing"), "--cases", "dlc_80"]) == 2
     assert "error: checkpoint" in capsys.readouterr().err

@@ -324,7 +324,8 @@ def test_step_before_reset_raises() -> None:
 
 
 def test_randomization_refuses_a_truck_that_would_fall_over() -> None:
-    # three times the CG height: m_s g h exceeds the roll stiffness, the truck tips at rest
-    env = TruckRollEnv(randomize=True, randomization=RandomizationRanges(cg_height=(3.0, 3.0)))
-    with pytest.raises(ValueError, match="statically roll-unstable truck .*h=3.450 m"):
+    # seven times the CG height: m_s g h exceeds the roll stiffness of suspension and tyres in
+    # series (about 890 kN m/rad), so the truck tips over at rest
+    env = TruckRollEnv(randomize=True, randomization=RandomizationRanges(cg_height=(7.0, 7.0)))
+    with pytest.raises(ValueError, match="statically roll-unstable truck .*h=8.050 m"):
         env.reset(seed=0)

@@ -98,3 +98,21 @@ def test_summary_and_outputs(dlc80_results: list, tmp_path: Path) -> None:
 def test_unknown_baseline_is_rejected() -> None:
     with pytest.raises(ValueError, match="unknown baseline 'pid'; valid: passive, zero, lqr"):
         evaluate(["pid"], DLC_80)
+
+
+def test_lqr_and_lqr_ff_beat_zero_current_on_the_suite() -> None:
+    rows = {r["policy"]: r for r in summarise(evaluate(["zero", "lqr", "lqr_ff"], EVAL_SUITE))}
+    assert rows["lqr"]["mean_peak_R"] < rows["zero"]["mean_peak_R"]  # barely: 0.827 vs 0.830
+    assert rows["lqr_ff"]["mean_peak_R"] < 0.9 * rows["zero"]["mean_peak_R"]  # 0.720
+    assert rows["lqr"]["rollovers"] <= rows["zero"]["rollovers"]
+    assert rows["lqr_ff"]["violation_episodes"] == 0
+
+
+def test_the_bound_is_below_every_policy_on_the_cases_tested() -> None:
+    cases = suite(["fishhook_80", "random_0"])
+    results = evaluate(["passive", "zero", "lqr", "lqr_ff", "bound", "bound_relaxed"], cases)
+    for case in cases:
+        peaks = {r.policy: r.peak_R for r in results if r.case == case.name}
+        assert peaks["bound_relaxed"] <= peaks["bound"] + 1e-9, case.name
+        for policy in ("passive", "zero", "lqr", "lqr_ff"):
+            assert peaks["bound"] <= peaks[policy] + 1e-9, (case.name, policy)

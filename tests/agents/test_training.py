@@ -167,3 +167,53 @@ def test_bad_checkpoints_give_clear_errors(trained_run: Path, tmp_path: Path, ca
     CheckpointPolicy(trained_run, env_kwargs={"speed_range_kmh": (60, 100), "dt": 0.02})
     assert evaluate_main([str(tmp_path / "missing"), "--cases", "dlc_80"]) == 2
     assert "error: checkpoint" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("algo", "overrides"),
+    [
+        ("sac", ["learning_starts:50", "batch_size:32"]),
+        ("td3", ["learning_starts:50", "batch_size:32"]),
+        ("ddpg", ["learning_starts:50", "batch_size:32"]),
+        ("ppo", ["n_steps:16", "batch_size:64", "n_epochs:1"]),
+        ("a2c", ["n_steps:8"]),
+    ],
+)
+def test_train_cli_runs_every_algorithm(algo: str, overrides: list, tmp_path: Path) -> None:
+    from train import main as train_main
+
+    code = train_main(["--algo", algo, "-n", "300", "-f", str(tmp_path), "--eval-freq", "150",
+                       "--eval-episodes", "1", "--no-final-evaluation", "--verbose", "0",
+                       "--hyperparams", *overrides])  # fmt: skip
+    assert code == 0
+    run = tmp_path / algo / "TruckRoll-v0_1"
+    config = yaml.safe_load((run / "config.yml").read_text())
+    assert config["args"]["algo"] == algo and config["hyperparams"]["residual"]["base"] == "lqr_ff"
+    assert vecnormalize_path(run / "best_model.zip").is_file()
+    if algo == "sac":  # and the evaluation reads its output
+        assert evaluate_main([str(run), "--cases", "dlc_80", "--baselines", "zero"]) == 0
+
+
+def test_train_cli_rejects_bad_arguments(tmp_path: Path, capsys) -> None:
+    from train import main as train_main
+
+    assert train_main(["--algo", "ppo", "-n", "10", "-f", str(tmp_path), "--verbose", "0",
+                       "--hyperparams", "learning_starts:5"]) == 2  # fmt: skip
+    assert "bad hyperparameter for ppo" in capsys.readouterr().err
+    assert train_main(["--env-kwargs", "randomize", "-f", str(tmp_path)]) == 2
+    assert "--env-kwargs expects key:value pairs" in capsys.readouterr().err
+
+
+def test_resumed_run_carries_the_normalisation_statistics(trained_run: Path, tmp_path: Path):
+    import pickle
+
+    def count(path: Path) -> float:
+        with open(vecnormalize_path(path), "rb") as f:
+            return float(pickle.load(f).obs_rms.count)
+
+    before = count(trained_run / "TruckRoll-v0.zip")
+    resumed = train(tiny_spec(tmp_path, n_timesteps=100, eval_freq=0,
+                              trained_agent=str(trained_run / "TruckRoll-v0.zip")))  # fmt: skip
+    # the statistics went on from the saved ones: 100 more observations, plus the 2 of the reset
+    assert before == pytest.approx(1200 + 2, abs=0.01)
+    assert count(resumed / "TruckRoll-v0.zip") == pytest.approx(before + 100 + 2, abs=0.01)

@@ -271,9 +271,19 @@ def draw_episode(config: EnvConfig, rng: np.random.Generator, options: Mapping |
             if config.variant == "consistent"
             else build_plant(speed, vehicle, config.actuator, "consistent", config.dt)
         )
-        amplitude = target / calibration.peak_load_transfer(unit.steering(t))
+        if name == "random":
+            unit_peak = calibration.peak_load_transfer(unit.steering(t))
+        else:  # deterministic profile: one convolution per plant and manoeuvre
+            unit_peak = _unit_peak(calibration, name, unit.steering(t).tobytes())
+        amplitude = target / unit_peak
     manoeuvre = dataclasses.replace(unit, amplitude=float(amplitude))
     return Episode(plant, manoeuvre, manoeuvre.steering(t), manoeuvre.steering_rate(t), target)
+
+
+@functools.lru_cache(maxsize=4096)
+def _unit_peak(plant: Plant, name: str, steering: bytes) -> float:
+    """Zero-current peak ``max|R|`` of a unit-amplitude profile (cached: plants are cached too)."""
+    return plant.peak_load_transfer(np.frombuffer(steering))
 
 
 def _positive_option(name: str, value: Any) -> float:

@@ -283,33 +283,32 @@ def write_outputs(results: Sequence[EpisodeResult], rows: Sequence[dict[str, Any
 
 
 def plot_case(results: Sequence[EpisodeResult], case: str, path: Path) -> None:
-    """Steering, R_f, R_r, body roll and currents of every policy on one case."""
+    """Steering, R_f, R_r, body roll and front-axle current of every policy on one case."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rs = [r for r in results if r.case == case]
+    # the relaxed bound's free pressure resets are not a physical trajectory: not plotted
+    rs = [r for r in results if r.case == case and r.policy != "bound_relaxed"]
     if not rs:
         raise ValueError(f"no results for case {case!r}")
     fig, axes = plt.subplots(5, 1, figsize=(8, 10), sharex=True)
     ref = rs[0].history
     axes[0].plot(ref["t"], np.asarray(ref["delta_f"]) / DEG, "k")
     axes[0].set_ylabel("steering (deg)")
-    for r in rs:
-        h = r.history
-        axes[1].plot(h["t"], h["R_f"], label=r.policy)
-        axes[2].plot(h["t"], h["R_r"], label=r.policy)
-        axes[3].plot(h["t"], np.asarray(h["phi"]) / DEG, label=r.policy)
-        currents = np.asarray(h["currents"])
-        if r.policy not in ("passive", "bound_relaxed"):
-            # antisymmetric part per axle, (i_right - i_left) / 2, in mA
-            axes[4].plot(
-                h["t"], (currents[:, 1] - currents[:, 0]) / 2 * 1e3, label=f"{r.policy} front"
-            )
-    for ax, label in zip(
-        axes[1:], ("R_f", "R_r", "body roll (deg)", "front current (mA)"), strict=True
-    ):
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, r in enumerate(rs):  # one colour per policy in every panel
+        h, style = r.history, {"color": colours[k % len(colours)], "label": r.policy}
+        axes[1].plot(h["t"], h["R_f"], **style)
+        axes[2].plot(h["t"], h["R_r"], **style)
+        axes[3].plot(h["t"], np.asarray(h["phi"]) / DEG, **style)
+        if r.policy != "passive":
+            currents = np.asarray(h["currents"])
+            # the antisymmetric part of the front axle, (i_fr - i_fl) / 2, in mA
+            axes[4].plot(h["t"], (currents[:, 1] - currents[:, 0]) / 2 * 1e3, **style)
+    labels = ("R_f", "R_r", "body roll (deg)", "front axle current (mA)")
+    for ax, label in zip(axes[1:], labels, strict=True):
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     for ax in axes[1:3]:
@@ -317,7 +316,7 @@ def plot_case(results: Sequence[EpisodeResult], case: str, path: Path) -> None:
         ax.axhline(-1.0, color="r", lw=0.8, ls="--")
     axes[1].legend(fontsize=7, ncol=3)
     axes[-1].set_xlabel("time (s)")
-    fig.suptitle(f"case {case}")
+    fig.suptitle(f"case {case}: a trace that stops early is a lift-off")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

@@ -27,7 +27,7 @@ from agents.policy import BasePolicy
 from agents.residual import check_scale, combine
 
 #: env arguments that set the policy's interface; the rest (the plant) must match the suite's
-INTERFACE_KWARGS = ("action_mode", "observation", "sensor_noise")
+INTERFACE_KWARGS = ("action_mode", "observation", "sensor_noise", "steering_preview")
 
 
 @dataclass(frozen=True)

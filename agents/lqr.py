@@ -304,7 +304,8 @@ class LQRPolicy(BasePolicy):
                 f"{self.name}: observation={config.observation!r} is not supported; the LQR needs "
                 "observation='state' (the full plant state: there is no observer)"
             )
-        super().__init__(len(sim.STATE_OBS_NAMES), config.n_actions)
+        # a steering preview, if any, follows the 17 state entries: the LQR reads only those
+        super().__init__(len(sim.STATE_OBS_NAMES) + config.n_preview, config.n_actions)
         self.config = config
         self.weights = config.reward_weights if weights is None else weights
         if not isinstance(self.weights, RewardWeights):

@@ -329,3 +329,30 @@ def test_randomization_refuses_a_truck_that_would_fall_over() -> None:
     env = TruckRollEnv(randomize=True, randomization=RandomizationRanges(cg_height=(7.0, 7.0)))
     with pytest.raises(ValueError, match="statically roll-unstable truck .*h=8.050 m"):
         env.reset(seed=0)
+
+
+def test_steering_preview_shows_the_future_steering() -> None:
+    env = gym.make("TruckRoll-v0", steering_preview=1.0, max_episode_steps=520)
+    assert env.observation_space.shape == (27,)
+    assert env.unwrapped.observation_names[17] == "delta_f_in_0.10s"
+    obs, _ = env.reset(seed=0, options={"manoeuvre": "random", "speed_kmh": 80})
+    maneuvre = env.unwrapped.episode.manoeuvre
+    for k in range(1, 511):  # past the precomputed horizon too
+        obs, *_ = env.step(np.zeros(4, np.float32))
+        future = maneuvre.steering(0.02 * k + 0.1 * np.arange(1, 11))
+        np.testing.assert_allclose(obs[17:] * 0.1, future, rtol=1e-6, atol=1e-9)
+    # the preview adds entries, it moves none: the state part is the same as without it
+    plain = gym.make("TruckRoll-v0")
+    p_obs, _ = plain.reset(seed=0, options={"manoeuvre": "random", "speed_kmh": 80})
+    q_obs, _ = env.reset(seed=0, options={"manoeuvre": "random", "speed_kmh": 80})
+    np.testing.assert_array_equal(p_obs, q_obs[:17])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gym.make("TruckRoll-v0", steering_preview=0.5, observation="sensors").unwrapped,
+                  skip_render_check=True)  # fmt: skip
+
+
+@pytest.mark.parametrize("preview", [-0.1, 5.5, float("nan"), "1s"])
+def test_bad_steering_preview_is_rejected(preview: object) -> None:
+    with pytest.raises(ValueError, match="steering_preview must be a number of seconds in"):
+        TruckRollEnv(steering_preview=preview)  # type: ignore[arg-type]

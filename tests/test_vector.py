@@ -36,9 +36,11 @@ def single_env_rollout(seed: int, actions: np.ndarray, **kwargs) -> tuple[np.nda
     return np.array(observations), np.array(rewards), np.array(terms), np.array(truncs)
 
 
-@pytest.mark.parametrize("observation", ["state", "sensors"])
-def test_batched_env_steps_exactly_as_n_single_envs(observation: str) -> None:
-    kwargs = {"observation": observation, "randomize": True}
+@pytest.mark.parametrize(
+    ("observation", "preview"), [("state", 0.0), ("sensors", 0.0), ("state", 0.6)]
+)
+def test_batched_env_steps_exactly_as_n_single_envs(observation: str, preview: float) -> None:
+    kwargs = {"observation": observation, "randomize": True, "steering_preview": preview}
     venv = gym.make_vec("TruckRoll-v0", num_envs=N, vectorization_mode="vector_entry_point",
                         max_episode_steps=STEPS, **kwargs)  # fmt: skip
     assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP

@@ -80,6 +80,11 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     | 9 | steering angle | 0.1 | rad |
     | 10 | speed | 100 km/h | m/s |
 
+    With ``steering_preview=T`` (s) both observations end with the steering angle at the next
+    ``T / 0.1`` instants 0.1 s apart (``delta_f_in_0.10s``, ...; scale 0.1 rad): what a driver model,
+    a planned path or a map could tell the controller. Off by default: the baselines and the
+    benchmark's headline numbers are causal without it.
+
     ## Rewards
 
     Dense. Each step costs (``truckroll_env.reward``)::
@@ -135,6 +140,7 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``randomize`` | False | draw vehicle parameters per episode |
     | ``randomization`` | ``RandomizationRanges()`` | their ranges |
     | ``terminate_on_travel_limit`` | False | also terminate on a suspension-travel violation |
+    | ``steering_preview`` | 0.0 | seconds of future steering in the observation (0-5 s) |
 
     ```python
     >>> import gymnasium as gym
@@ -151,7 +157,8 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
-    * v0: initial release (consistent model variant, survival-shaped reward).
+    * v0: initial release (consistent model variant, survival-shaped reward, optional steering
+      preview).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
@@ -173,6 +180,7 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
         randomize: bool = False,
         randomization: sim.RandomizationRanges | None = None,
         terminate_on_travel_limit: bool = False,
+        steering_preview: float = 0.0,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -187,6 +195,7 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
             "speed_range_kmh": speed_range_kmh,
             "target_peak_load_transfer": target_peak_load_transfer, "randomize": randomize,
             "terminate_on_travel_limit": terminate_on_travel_limit,
+            "steering_preview": steering_preview,
         }  # fmt: skip
         if randomization is not None:
             kwargs["randomization"] = randomization
@@ -197,9 +206,7 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = spaces.Box(
             -sim.OBS_BOUND, sim.OBS_BOUND, (self._scales.size,), np.float32
         )
-        self.observation_names = (
-            sim.STATE_OBS_NAMES if self.config.observation == "state" else sim.SENSOR_OBS_NAMES
-        )
+        self.observation_names = sim.observation_names(self.config)
         self.episode: sim.Episode | None = None
         self.state = np.zeros(14)
         self.step_count = 0
@@ -263,9 +270,10 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _observe(self, outputs: np.ndarray, delta: float, rate: float) -> np.ndarray:
         assert self.episode is not None
+        preview = sim.preview_at(self.episode, self.step_count, self.config)
         return sim.observe(
             self.config, self._scales, self.state, outputs, delta, rate, self.episode.speed,
-            self.np_random,
+            self.np_random, preview,
         )  # fmt: skip
 
     def _info(

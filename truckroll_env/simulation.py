@@ -36,6 +36,8 @@ SPEED_RANGE_KMH = (60.0, 100.0)  # drawn per episode
 SPEED_GRID_KMH = 0.5  # drawn speeds lie on this grid, so that discrete plants are reused
 TARGET_PEAK_R = (0.6, 1.2)  # zero-current peak |R| that sets a drawn amplitude
 OBS_BOUND = 10.0  # observation Box bound; no state reaches it before lift-off
+PREVIEW_INTERVAL = 0.1  # s, spacing of the optional steering preview samples
+MAX_PREVIEW = 5.0  # s
 
 ACTION_MODES = ("independent", "antisymmetric")
 OBSERVATION_MODES = ("state", "sensors")
@@ -96,6 +98,7 @@ class EnvConfig:
     randomize: bool = False
     randomization: RandomizationRanges = dataclasses.field(default_factory=RandomizationRanges)
     terminate_on_travel_limit: bool = False
+    steering_preview: float = 0.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.dt, (int, float)) and math.isfinite(self.dt) and self.dt > 0):
@@ -121,6 +124,25 @@ class EnvConfig:
             check_manoeuvre(name)
         _check_range("speed_range_kmh", self.speed_range_kmh, check=lambda v: check_speed(v * KMH))
         _check_range("target_peak_load_transfer", self.target_peak_load_transfer)
+        p = self.steering_preview
+        if (
+            isinstance(p, bool)
+            or not isinstance(p, (int, float))
+            or not (math.isfinite(p) and 0 <= p <= MAX_PREVIEW)
+        ):
+            raise ValueError(
+                f"steering_preview must be a number of seconds in [0, {MAX_PREVIEW}], got {p!r}"
+            )
+
+    @property
+    def preview_stride(self) -> int:
+        """Steps between two preview samples (``PREVIEW_INTERVAL`` rounded to whole steps)."""
+        return max(1, round(PREVIEW_INTERVAL / self.dt))
+
+    @property
+    def n_preview(self) -> int:
+        """Number of future steering samples in the observation."""
+        return int(round(self.steering_preview / (self.preview_stride * self.dt)))
 
     @property
     def n_actions(self) -> int:
@@ -256,6 +278,8 @@ def draw_episode(config: EnvConfig, rng: np.random.Generator, options: Mapping |
     profile_rng = rng if name == "random" else None
     unit = make_manoeuvre(name, 1.0, speed, profile_rng)
     t = np.arange(plant.steps) * config.dt
+    # the episode's steering reaches past the horizon by the preview
+    t_all = np.arange(plant.steps + config.n_preview * config.preview_stride) * config.dt
     target: float | None = None
     if "amplitude_deg" in options:
         amplitude = _positive_option("amplitude_deg", options["amplitude_deg"]) * DEG
@@ -277,7 +301,9 @@ def draw_episode(config: EnvConfig, rng: np.random.Generator, options: Mapping |
             unit_peak = _unit_peak(calibration, name, unit.steering(t).tobytes())
         amplitude = target / unit_peak
     manoeuvre = dataclasses.replace(unit, amplitude=float(amplitude))
-    return Episode(plant, manoeuvre, manoeuvre.steering(t), manoeuvre.steering_rate(t), target)
+    return Episode(
+        plant, manoeuvre, manoeuvre.steering(t_all), manoeuvre.steering_rate(t_all), target
+    )
 
 
 @functools.lru_cache(maxsize=4096)
@@ -324,6 +350,14 @@ def steering_at(episode: Episode, step: int) -> tuple[float, float]:
         return float(episode.steering[step]), float(episode.steering_rate[step])
     t = step * episode.plant.dt
     return float(episode.manoeuvre.steering(t)), float(episode.manoeuvre.steering_rate(t))
+
+
+def preview_at(episode: Episode, step: int, config: EnvConfig) -> np.ndarray:
+    """The steering angles (rad) of the next ``n_preview`` preview instants after step ``step``."""
+    k = step + config.preview_stride * np.arange(1, config.n_preview + 1)
+    if k.size == 0 or k[-1] < episode.steering.size:
+        return episode.steering[k]
+    return np.asarray(episode.manoeuvre.steering(k * config.dt), dtype=float)
 
 
 def check_action(action: Any, n_actions: int, batch: int | None = None) -> np.ndarray:
@@ -404,16 +438,26 @@ def observation_scales(config: EnvConfig) -> np.ndarray:
     lift_f, lift_r = veh.liftoff_axle_roll  # axle roll obs is then R itself
     if config.observation == "state":
         actuator_scales = [act.P_s, act.K_v * act.i_max] * 4
-        return np.array(
+        scales = (
             [SCALE_BETA, SCALE_YAW_RATE, SCALE_ROLL, SCALE_ROLL_RATE, lift_f, lift_r]
             + actuator_scales
             + [SCALE_STEERING, SCALE_STEERING_RATE, SCALE_SPEED]
         )
-    return np.array(
-        [veh.g, SCALE_YAW_RATE, SCALE_ROLL_RATE, veh.susp_roll_max, veh.susp_roll_max]
-        + [act.P_s] * 4
-        + [SCALE_STEERING, SCALE_SPEED]
-    )
+    else:
+        scales = (
+            [veh.g, SCALE_YAW_RATE, SCALE_ROLL_RATE, veh.susp_roll_max, veh.susp_roll_max]
+            + [act.P_s] * 4
+            + [SCALE_STEERING, SCALE_SPEED]
+        )
+    return np.array(scales + [SCALE_STEERING] * config.n_preview)
+
+
+def observation_names(config: EnvConfig) -> tuple[str, ...]:
+    """The names of the observation's entries, preview samples last."""
+    base = STATE_OBS_NAMES if config.observation == "state" else SENSOR_OBS_NAMES
+    interval = config.preview_stride * config.dt
+    preview = tuple(f"delta_f_in_{j * interval:.2f}s" for j in range(1, config.n_preview + 1))
+    return base + preview
 
 
 def observe(
@@ -425,6 +469,7 @@ def observe(
     steering_rate: Any,
     speed: Any,
     rng: np.random.Generator,
+    preview: np.ndarray | None = None,
 ) -> np.ndarray:
     """The scaled observation (float32) of one env or a batch, noise drawn from ``rng``."""
     steering, steering_rate, speed = (np.asarray(v, float)[..., None] for v in
@@ -437,6 +482,8 @@ def observe(
              steering, speed],
             axis=-1,
         )  # fmt: skip
+    if preview is not None and np.shape(preview)[-1]:
+        raw = np.concatenate([raw, np.asarray(preview, float)], axis=-1)
     obs = raw / scales
     if config.observation == "sensors" and config.sensor_noise > 0:
         obs = obs + config.sensor_noise * rng.standard_normal(obs.shape)

@@ -244,13 +244,18 @@ class TruckRollVectorEnv(VectorEnv):
             full_delta, full_rate = self._steer(0), self._steer_rate()
             delta, rate = full_delta[idx], full_rate[idx]
         x = self.state[idx]
-        if self.config.observation == "sensors" and self.config.sensor_noise > 0:
+        cfg = self.config
+        ahead = k[:, None] + cfg.preview_stride * np.arange(1, cfg.n_preview + 1)[None, :]
+        preview = self._steering[idx[:, None], np.minimum(ahead, horizon - 1)]
+        for j in np.flatnonzero(np.any(ahead >= horizon, axis=1)):  # past the horizon: rare
+            preview[j] = sim.preview_at(self.episodes[idx[j]], int(k[j]), cfg)  # type: ignore[arg-type]
+        if cfg.observation == "sensors" and cfg.sensor_noise > 0:
             # per-truck generators, in the single env's order: identical trajectories
             return np.stack([
-                sim.observe(self.config, self._scales, x[j], outputs[j], delta[j], rate[j],
-                            self._speed[i], self._rngs[i])
+                sim.observe(cfg, self._scales, x[j], outputs[j], delta[j], rate[j],
+                            self._speed[i], self._rngs[i], preview[j])
                 for j, i in enumerate(idx)
             ])  # fmt: skip
         return sim.observe(
-            self.config, self._scales, x, outputs, delta, rate, self._speed[idx], self._rngs[0]
+            cfg, self._scales, x, outputs, delta, rate, self._speed[idx], self._rngs[0], preview
         )

@@ -227,3 +227,16 @@ def test_published_variant_is_stabilised() -> None:
     model = TruckModel(85 * KMH, variant="published")
     assert model.eigenvalues()[0].real > 0
     assert np.abs(LQRPolicy(env).design(85 * KMH).closed_loop_poles).max() < 1.0
+
+
+def test_lqr_reads_only_the_state_part_of_a_previewed_observation() -> None:
+    previewed = gym.make("TruckRoll-v0", steering_preview=1.0)
+    plain = gym.make("TruckRoll-v0")
+    from agents.lqr import LQRFeedforwardPolicy
+
+    with_preview, without = LQRFeedforwardPolicy(previewed), LQRFeedforwardPolicy(plain)
+    obs, _ = previewed.reset(seed=0, options={"manoeuvre": "dlc", "speed_kmh": 80})
+    for _ in range(80):
+        obs, *_ = previewed.step(np.zeros(4, np.float32))
+    assert obs.shape == (27,) and np.abs(obs[17:]).max() > 0.1
+    np.testing.assert_array_equal(with_preview.predict(obs)[0], without.predict(obs[:17])[0])

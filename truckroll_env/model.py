@@ -23,7 +23,7 @@ import numpy as np
 import scipy.linalg
 
 from truckroll_env.params import ActuatorParams, VehicleParams
-from truckroll_env.units import DEG, kmh_to_ms
+from truckroll_env.units import DEG, kmh_to_ms, ms_to_kmh
 
 MIN_SPEED = 1.0  # m/s; E is singular at v = 0 and the tyre model degenerates below walking pace
 
@@ -459,7 +459,9 @@ def _mode_table(model: TruckModel) -> list[str]:
 
 def summary(speed: float, vehicle: VehicleParams | None = None) -> str:
     """A text summary of both variants at ``speed`` (m/s): modes, steady gains, lift-off."""
-    lines = [f"TruckRoll model at {speed * 3.6:.1f} km/h ({speed:.3f} m/s), zero valve current"]
+    lines = [
+        f"TruckRoll model at {ms_to_kmh(speed):.1f} km/h ({speed:.3f} m/s), zero valve current"
+    ]
     for variant in VARIANTS:
         model = TruckModel(speed, vehicle=vehicle, variant=variant)
         lines.append("")

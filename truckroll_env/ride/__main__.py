@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from truckroll_env.params import GRAVITY
 from truckroll_env.ride.analyses import (
     FRF_OUTPUTS,
     SEED_TABLE2,
@@ -36,10 +37,7 @@ from truckroll_env.ride.analyses import (
 )
 from truckroll_env.ride.model import DOF_LABELS, assemble
 from truckroll_env.ride.params import TandemTruckParams
-
-KMH = 3.6
-DEG = 180.0 / np.pi
-G_STD = 9.81
+from truckroll_env.units import DEG, kmh_to_ms
 
 
 class _Parser(argparse.ArgumentParser):
@@ -50,7 +48,7 @@ class _Parser(argparse.ArgumentParser):
 def _speed(kmh: float) -> float:
     if not np.isfinite(kmh) or kmh <= 0:
         raise ValueError(f"--speed-kmh must be positive, got {kmh!r}")
-    return kmh / KMH
+    return kmh_to_ms(kmh)
 
 
 def _dominant(mode) -> str:  # noqa: ANN001
@@ -141,11 +139,11 @@ def cmd_arb(args: argparse.Namespace) -> str:
         ("  its damping ratio", list(r.sway_zeta_rolling)),
         (
             "roll gradient, rolling form, steady cornering (deg/g)",
-            [x * DEG * G_STD for x in r.roll_gradient_rolling],
+            [x * GRAVITY / DEG for x in r.roll_gradient_rolling],
         ),
         (
             "roll gradient, standing form, static lateral load (deg/g)",
-            [x * DEG * G_STD for x in r.roll_gradient_standing],
+            [x * GRAVITY / DEG for x in r.roll_gradient_standing],
         ),
     ]
     for name, (a, b) in rows:

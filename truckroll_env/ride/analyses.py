@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from truckroll_env.ride.model import DOFS, RideModel, assemble
 from truckroll_env.ride.params import AXLES, TandemTruckParams
+from truckroll_env.units import kmh_to_ms
 
 __all__ = [
     "SEED_TABLE2",
@@ -343,7 +344,7 @@ class ArbResult:
     roll_gradient_standing: tuple[float, float]
 
 
-def arb_study(params: TandemTruckParams | None = None, speed: float = 80 / 3.6) -> ArbResult:
+def arb_study(params: TandemTruckParams | None = None, speed: float = kmh_to_ms(80.0)) -> ArbResult:
     """Natural frequencies, sway mode and roll gradient with and without the anti-roll bars.
 
     :param params: truck parameters (the bars are set to zero for "without").

@@ -186,7 +186,7 @@ def test_travel_limit_is_penalised_reported_and_optionally_terminal() -> None:
         assert any(violations)
         first = violations.index(True)
         assert run["infos"][first]["cost_violation"] == RewardWeights().violation
-        assert run["terminated"] is terminate or (not terminate and not run["terminated"])
+        assert run["terminated"] == terminate
         if terminate:
             assert len(run["infos"]) == first + 1 and not run["infos"][-1]["lift_off"]
 
@@ -225,9 +225,20 @@ def test_sensor_noise_comes_from_the_env_generator() -> None:
     noisy = TruckRollEnv(observation="sensors", sensor_noise=0.05)
     q, _ = quiet.reset(seed=5, options=DLC_80)
     n, _ = noisy.reset(seed=5, options=DLC_80)
-    assert np.all(q == 0.0) is np.False_ or np.all(q[:-1] == 0.0)
-    assert np.std(n[:-1] - q[:-1]) == pytest.approx(0.05, rel=0.8)
+    first_noisy = n.copy()
+    assert np.all(q[:-1] == 0.0)  # straight running at rest: only the speed reads
     assert q[-1] == pytest.approx(80 / 100, rel=1e-6)  # speed / 100 km/h
+    # the noise does not touch the plant: the difference of the two runs is the noise alone
+    diffs = [n - q]
+    for _ in range(200):
+        q, *_ = quiet.step(np.zeros(4, np.float32))
+        n, *_ = noisy.step(np.zeros(4, np.float32))
+        diffs.append(n - q)
+    diffs = np.array(diffs)
+    assert diffs.std() == pytest.approx(0.05, rel=0.05)  # 2211 draws: std within 5 %
+    assert abs(diffs.mean()) < 0.005
+    again = TruckRollEnv(observation="sensors", sensor_noise=0.05)  # same seed, same noise
+    np.testing.assert_array_equal(again.reset(seed=5, options=DLC_80)[0], first_noisy)
 
 
 def test_randomize_draws_parameters_within_their_ranges() -> None:

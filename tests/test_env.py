@@ -299,11 +299,62 @@ def test_bad_reset_options_raise(options: dict, match: str) -> None:
         TruckRollEnv().reset(seed=0, options=options)
 
 
+@pytest.mark.parametrize("observation", ["state", "sensors"])
+def test_peak_reward_charges_sum_to_the_weighted_episode_peak(observation: str) -> None:
+    """reward="peak": each step pays w_p times the rise of the running peak, outside the clip, so
+    the charges of an episode add up to w_p times its peak; the running peak is observed last."""
+    w = RewardWeights()
+    options = {"manoeuvre": "dlc", "speed_kmh": 80, "target_peak_load_transfer": 0.9}
+    quadratic = gym.make("TruckRoll-v0", observation=observation, sensor_noise=0.0)
+    env = gym.make("TruckRoll-v0", observation=observation, sensor_noise=0.0, reward="peak")
+    obs_q, _ = quadratic.reset(seed=2, options=options)
+    obs, _ = env.reset(seed=2, options=options)
+    assert env.observation_space.shape[0] == quadratic.observation_space.shape[0] + 1
+    assert env.unwrapped.observation_names[-1] == "peak_R_so_far" and obs[-1] == 0.0
+    np.testing.assert_array_equal(obs[:-1], obs_q)
+    charged, peak, rng = 0.0, 0.0, np.random.default_rng(0)
+    for _ in range(400):
+        action = rng.uniform(-0.4, 0.4, 4).astype(np.float32)
+        obs, reward, terminated, _, info = env.step(action)
+        obs_q, reward_q, _, _, info_q = quadratic.step(action)
+        rise = max(abs(info["R_f"]), abs(info["R_r"]), peak) - peak
+        peak += rise
+        assert info["cost_peak"] == pytest.approx(w.peak * rise, rel=1e-12, abs=1e-15)
+        assert reward == pytest.approx(reward_q - w.peak * rise, rel=1e-12, abs=1e-12)
+        assert info["reward_cost"] == pytest.approx(info_q["reward_cost"] + info["cost_peak"])
+        assert info_q["cost_peak"] == 0.0
+        assert obs[-1] == pytest.approx(peak, rel=1e-6)
+        charged += info["cost_peak"]
+        if terminated:
+            break
+    assert charged == pytest.approx(w.peak * info["episode_peak_R"], rel=1e-12)
+    assert 0.3 < info["episode_peak_R"] < 1.0
+
+
+def test_batched_peak_reward_equals_the_single_env() -> None:
+    from truckroll_env.vector import TruckRollVectorEnv
+
+    venv = TruckRollVectorEnv(3, reward="peak")
+    options = {"target_peak_load_transfer": 0.7}
+    obs, _ = venv.reset(seed=[5, 6, 7], options=options)
+    env = gym.make("TruckRoll-v0", reward="peak")
+    single, _ = env.reset(seed=6, options=options)
+    np.testing.assert_array_equal(obs[1], single)
+    actions = np.tile(np.array([0.1, -0.1, 0.1, -0.1], np.float32), (3, 1))
+    for _ in range(400):
+        obs, rewards, *_ = venv.step(actions)
+        single, reward, *_ = env.step(actions[1])
+        assert rewards[1] == pytest.approx(reward, rel=1e-9, abs=1e-12)
+    np.testing.assert_allclose(obs[1], single, rtol=1e-6, atol=1e-7)
+    assert obs[1, -1] > 0.2
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
         ({"action_mode": "common"}, "unknown action_mode 'common'; valid: independent"),
         ({"observation": "pixels"}, "unknown observation 'pixels'; valid: state, sensors"),
+        ({"reward": "peak_R"}, "unknown reward 'peak_R'; valid: quadratic, peak"),
         ({"dt": 0.0}, "dt must be a positive number"),
         ({"variant": "v2"}, "unknown variant 'v2'"),
         ({"manoeuvres": ["dlc", "loop"]}, "unknown manoeuvre 'loop'"),

@@ -255,7 +255,10 @@ class TruckBatch:
         self._P_s = config.actuator.P_s
         self._peak_one = 0.0
         self._susp_one = (0.0, 0.0)
-        self._plain_state_obs = config.observation == "state" and not config.n_preview
+        self._peak_reward = config.reward == "peak"
+        self._plain_state_obs = (
+            config.observation == "state" and not config.n_preview and not self._peak_reward
+        )
         # steps of steering a step reads ahead: the next sample and the farthest preview
         self._lookahead = 2 + (int(self._preview_offsets[-1]) if config.n_preview else 0)
 
@@ -379,6 +382,8 @@ class TruckBatch:
             if ahead.size and ahead.max() >= self._steering.shape[1]:
                 self._extend_tables()
             raw = np.concatenate([raw, self._steering[idx[:, None], ahead]], axis=1)
+        if self._peak_reward:  # the running peak makes the peak reward Markov
+            raw = np.concatenate([raw, self.peak_R[idx, None]], axis=1)
         obs = raw * self._inv_scales
         if cfg.observation == "sensors" and cfg.sensor_noise > 0:
             for j, i in enumerate(np.asarray(idx).tolist()):  # each truck's own generator, in order
@@ -487,11 +492,13 @@ class TruckBatch:
             self._relieve(out, relieved, gains)
         z[:, :N_STATES] = out[:, :N_STATES]
         k += 1
+        peak = np.maximum(self.peak_R, np.maximum(np.abs(out[:, R_F]), np.abs(out[:, R_R])))
         terms = step_terms(
             out[:, R_F], out[:, R_R], out[:, SUSP_F], out[:, SUSP_R],
             np.einsum("ij,ij->i", actions, actions) / self.n_actions, self._weights, self._smax,
+            (peak - self.peak_R) * self._peak_reward,  # an array either way: info is per truck
         )  # fmt: skip
-        self.peak_R = np.maximum(self.peak_R, np.maximum(np.abs(out[:, R_F]), np.abs(out[:, R_R])))
+        self.peak_R = peak
         result: dict[str, np.ndarray] = {
             "obs": self._observe_step(out, observe),
             "reward": terms["reward"],
@@ -590,8 +597,9 @@ class TruckBatch:
         power = sum([x * x for x in a]) / self.n_actions
         R_f, R_r, s_f, s_r, phi, a_y = v[OUT_OUTPUTS : OUT_OUTPUTS + 6]
         self._susp_one = (s_f, s_r)
-        terms = step_terms(R_f, R_r, s_f, s_r, power, self._weights, self._smax)
         peak = max(self._peak_one, abs(R_f), abs(R_r))
+        rise = peak - self._peak_one if self._peak_reward else 0.0
+        terms = step_terms(R_f, R_r, s_f, s_r, power, self._weights, self._smax, rise)
         self._peak_one = peak
         self.peak_R[0] = peak
         if self._plain_state_obs:

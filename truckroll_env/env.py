@@ -86,7 +86,9 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     With ``steering_preview=T`` (s) both observations end with the steering angle at the next
     ``T / 0.1`` instants 0.1 s apart (``delta_f_in_0.10s``, ...; scale 0.1 rad): what a driver model,
     a planned path or a map could tell the controller. Off by default: the baselines and the
-    benchmark's headline numbers are causal without it.
+    benchmark's headline numbers are causal without it. With ``reward="peak"`` the observation
+    ends with one more entry, the episode's running peak ``max(|R_f|, |R_r|)`` so far
+    (``peak_R_so_far``, scale 1), which the peak reward depends on.
 
     ## Rewards
 
@@ -101,12 +103,18 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     Defaults ``w_R = 1, w_s = 0.1, w_i = 0.01, w_v = 1`` (:class:`RewardWeights`: a step past
     the bump stop earns nothing); the LQR
     baseline is designed on the same quadratic form. ``info`` holds every term
-    (``cost_load_transfer``, ``cost_suspension``, ``cost_current``, ``cost_violation`` and their
-    sum ``reward_cost``), with ``R_f, R_r, susp_roll_f, susp_roll_r, phi, a_y, delta_f``,
+    (``cost_load_transfer``, ``cost_suspension``, ``cost_current``, ``cost_violation``,
+    ``cost_peak`` and their sum ``reward_cost``), with ``R_f, R_r, susp_roll_f, susp_roll_r, phi, a_y, delta_f``,
     ``F_act`` (N, per actuator), ``load_flow`` (m^3/s, per actuator), ``currents`` (A), ``speed``
     (m/s), ``speed_kmh``, ``manoeuvre``, ``amplitude_deg``, ``onset_s``, ``direction``,
     ``travel_violation`` (on a bump stop), ``relief_active``, ``lift_off``, ``episode_peak_R``
     (the running peak ``max |R|``) and ``time`` (s).
+
+    ``reward="peak"`` (an option for training, not the benchmark's reward) subtracts, outside the
+    clip, ``cost_peak = w_p (M_t - M_{t-1})`` with ``M_t`` the running peak ``max(|R_f|, |R_r|)``
+    and ``w_p = RewardWeights.peak`` (100): these charges sum to ``w_p`` times the episode's peak,
+    the benchmark's metric, while the quadratic terms still shape every step. The reward can then
+    be negative. With the default ``"quadratic"``, ``cost_peak`` is 0.
 
     The constraint cost of constrained RL is ``info["cost"]``, as safety-gymnasium and OmniSafe
     read it (Lagrangian PPO and the like need no wrapper)::
@@ -165,6 +173,7 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``terminate_on_travel_limit`` | False | also terminate on a suspension-travel violation |
     | ``steering_preview`` | 0.0 | seconds of future steering in the observation (0, or 0.1-5 s) |
     | ``vary_manoeuvres`` | True | draw onset, direction and shape; False: the nominal shape at 1 s, turning left first (the fixed prior of earlier versions, a leak: for studies only) |
+    | ``reward`` | ``"quadratic"`` | or ``"peak"``: also charge each rise of the running peak ``|R|`` (see Rewards) |
 
     ```python
     >>> import gymnasium as gym
@@ -185,7 +194,8 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
       preview). Within v0, before any published result: manoeuvres of random onset, direction and
       shape, and a 12.5 s episode (the fixed prior remains as ``vary_manoeuvres=False``); physical
       bump stops; a causal steering rate; ``info["cost"]`` is the constraint cost (the reward's
-      cost is ``info["reward_cost"]``).
+      cost is ``info["reward_cost"]``); the ``reward="peak"`` option (``info["cost_peak"]``,
+      zero by default).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}

@@ -11,6 +11,11 @@ crossed::
          + w_v [any |phi - phi_u| > susp_roll_max]
 
 The env's reward is ``1 - min(cost, 1)`` (numpy and scipy only here; see ``truckroll_env.env``).
+
+The env's ``reward="peak"`` option adds a term aligned with the benchmark's metric, the episode's
+peak ``M = max_t max(|R_f|, |R_r|)``: each step pays ``w_p`` times the rise of the running peak,
+``cost_peak = w_p (M_t - M_{t-1})``, outside the clip, so that these charges sum to ``w_p M`` over
+an episode exactly. The default reward (``"quadratic"``) has no such term (``cost_peak = 0``).
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ COST_TERMS: tuple[str, ...] = (
     "cost_suspension",
     "cost_current",
     "cost_violation",
+    "cost_peak",
 )
 
 
@@ -41,6 +47,9 @@ class RewardWeights(_Params):
     suspension: float = _param(0.1, "-", _ASSUMED, _NN)
     current: float = _param(0.01, "-", _ASSUMED, _NN)
     violation: float = _param(1.0, "- per step", _ASSUMED, _NN)  # a step past the bump stop earns 0
+    # reward="peak" only: an episode's peak-|R| charges sum to w_p M; 100 puts M = 0.7 at about
+    # the quadratic cost of a whole episode (a return near 540 of 625)
+    peak: float = _param(100.0, "- per unit of peak |R|", "assumed: the peak reward's weight", _NN)
     # the constraint cost (info["cost"], safety-gymnasium's convention), apart from the reward
     stop_contact_cost: float = _param(1.0, "- per step", "assumed: one unit per step on a stop", _NN)
     lift_off_cost: float = _param(1.0, "- per step", "assumed: one unit for the lift-off step", _NN)
@@ -54,6 +63,7 @@ def step_terms(
     action_power: Any,
     weights: RewardWeights,
     susp_roll_max: float,
+    peak_rise: Any = 0.0,
 ) -> dict[str, Any]:
     """The cost terms, the reward and the end flags of one step: the one definition of the reward.
 
@@ -65,8 +75,11 @@ def step_terms(
     :param action_power: ``mean_j (i_j / i_max)^2`` over the four valve currents (-).
     :param weights: the cost weights.
     :param susp_roll_max: the travel limit (rad).
-    :return: :data:`COST_TERMS`, ``cost``, ``travel_violation``, ``lift_off``, ``reward``
-        (``1 - min(cost, 1)``, and 0 on a lift-off step) and ``constraint_cost``
+    :param peak_rise: the step's rise of the running peak ``max(|R_f|, |R_r|)`` (-, >= 0): nonzero
+        only under ``reward="peak"``.
+    :return: :data:`COST_TERMS`, ``cost`` (their sum), ``travel_violation``, ``lift_off``,
+        ``reward`` (``1 - min(cost - cost_peak, 1)``, 0 on a lift-off step, minus ``cost_peak``)
+        and ``constraint_cost``
         (``stop_contact_cost [on a stop] + lift_off_cost [lift-off]``: what constrained RL keeps
         under a budget, apart from the reward).
     """
@@ -77,6 +90,7 @@ def step_terms(
         "cost_suspension": weights.suspension * (s_f * s_f + s_r * s_r) * 0.5,
         "cost_current": weights.current * action_power,
         "cost_violation": weights.violation * violation,
+        "cost_peak": weights.peak * peak_rise,
     }
     cost = (
         terms["cost_load_transfer"] + terms["cost_suspension"] + terms["cost_current"]
@@ -84,8 +98,8 @@ def step_terms(
     )  # fmt: skip
     lift_off = (abs(R_f) >= 1.0) | (abs(R_r) >= 1.0)
     # 1 - min(cost, 1), and nothing on a lift-off step: a lift-off forfeits the rest
-    reward = (1.0 - cost + (cost - 1.0) * (cost > 1.0)) * (lift_off ^ True)
-    terms["cost"] = cost
+    reward = (1.0 - cost + (cost - 1.0) * (cost > 1.0)) * (lift_off ^ True) - terms["cost_peak"]
+    terms["cost"] = cost + terms["cost_peak"]
     terms["travel_violation"] = violation
     terms["lift_off"] = lift_off
     terms["reward"] = reward
@@ -110,7 +124,7 @@ def stage_cost(
     :param currents: ``(..., n)`` normalised valve currents ``i / i_max`` (-), n = 4 or 2.
     :param susp_roll_max: the travel limit (rad).
     :param weights: the cost weights.
-    :return: the four terms of :data:`COST_TERMS`, their sum ``cost``, and the boolean
+    :return: the terms of :data:`COST_TERMS` (``cost_peak`` zero), their sum ``cost``, and the boolean
         ``travel_violation``.
     """
     R = np.asarray(load_transfer, dtype=float)

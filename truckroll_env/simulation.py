@@ -66,6 +66,9 @@ MAX_TABLE_ENTRIES = 2**24  # trucks x steps of the precomputed steering tables (
 
 ACTION_MODES = ("independent", "antisymmetric")
 OBSERVATION_MODES = ("state", "sensors")
+#: the reward's forms: the benchmark's quadratic one, or with the rise of the running peak charged
+#: (``RewardWeights.peak``; the running peak is then the observation's last entry)
+REWARD_MODES = ("quadratic", "peak")
 PLANT_OUTPUTS = ("R_f", "R_r", "susp_roll_f", "susp_roll_r", "phi", "a_y")
 
 #: Fixed observation scales (SI), so that each observation is of order one.
@@ -198,6 +201,7 @@ class EnvConfig:
     terminate_on_travel_limit: bool = False
     steering_preview: float = 0.0
     vary_manoeuvres: bool = True
+    reward: str = "quadratic"
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -228,6 +232,7 @@ class EnvConfig:
             )
         _check_choice("action_mode", self.action_mode, ACTION_MODES)
         _check_choice("observation", self.observation, OBSERVATION_MODES)
+        _check_choice("reward", self.reward, REWARD_MODES)
         try:
             put("sensor_noise", check_real("sensor_noise", self.sensor_noise, 0.0, MAX_SENSOR_NOISE))
         except ValueError:
@@ -639,7 +644,8 @@ def observation_scales(config: EnvConfig) -> np.ndarray:
             + [act.P_s] * 4
             + [SCALE_STEERING, SCALE_SPEED]
         )
-    return np.array(scales + [SCALE_STEERING] * config.n_preview)
+    peak = [1.0] if config.reward == "peak" else []  # the running peak |R| is already of order 1
+    return np.array(scales + [SCALE_STEERING] * config.n_preview + peak)
 
 
 def observation_names(config: EnvConfig) -> tuple[str, ...]:
@@ -647,7 +653,8 @@ def observation_names(config: EnvConfig) -> tuple[str, ...]:
     base = STATE_OBS_NAMES if config.observation == "state" else SENSOR_OBS_NAMES
     interval = config.preview_stride * config.dt
     preview = tuple(f"delta_f_in_{j * interval:.2f}s" for j in range(1, config.n_preview + 1))
-    return base + preview
+    peak = ("peak_R_so_far",) if config.reward == "peak" else ()
+    return base + preview + peak
 
 
 __all__ = [

@@ -63,8 +63,9 @@ from truckroll_env import TRACKS
 #: rl_zoo3's statistics file, in ``<run>/<env_id>/``
 ZOO_STATS = "vecnormalize.pkl"
 
-#: env arguments that set the policy's interface; the rest (the plant) must match the suite's
-INTERFACE_KWARGS = ("action_mode", "observation", "sensor_noise", "steering_preview")
+#: env arguments that set the policy's interface (``reward``: the peak reward's observed running
+#: peak; the suite's metric does not depend on the reward); the rest (the plant) must match
+INTERFACE_KWARGS = ("action_mode", "observation", "sensor_noise", "steering_preview", "reward")
 
 #: the rollout's running state in a zip: ``None``, which the next ``learn`` resets (the episode
 #: info windows start empty after a resume: only the ``rollout/ep_*`` logs see it)

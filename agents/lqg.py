@@ -222,7 +222,7 @@ class LQGFeedforwardPolicy(BasePolicy):
                 f"{self.name}: observation={config.observation!r} is not supported; the LQG "
                 "needs observation='sensors' (with the full state, use lqr_ff)"
             )
-        super().__init__(len(sim.SENSOR_OBS_NAMES) + config.n_preview, config.n_actions)
+        super().__init__(len(sim.observation_names(config)), config.n_actions)
         self.config = config
         self.weights = config.reward_weights if weights is None else weights
         if not isinstance(self.weights, RewardWeights):

@@ -323,7 +323,7 @@ class LQRPolicy(BasePolicy):
                 "observation='state' (the full plant state: there is no observer)"
             )
         # a steering preview, if any, follows the 17 state entries: the LQR reads only those
-        super().__init__(len(sim.STATE_OBS_NAMES) + config.n_preview, config.n_actions)
+        super().__init__(len(sim.observation_names(config)), config.n_actions)
         self.config = config
         self.weights = config.reward_weights if weights is None else weights
         if not isinstance(self.weights, RewardWeights):

@@ -229,7 +229,7 @@ class MPCPolicy(BasePolicy):
                 "steering_model='preview' needs an env made with steering_preview > 0 (s), got "
                 f"steering_preview={config.steering_preview!r}"
             )
-        super().__init__(len(sim.STATE_OBS_NAMES) + config.n_preview, config.n_actions)
+        super().__init__(len(sim.observation_names(config)), config.n_actions)
         self.config = config
         self.steering_model = steering_model
         if steering_model == "preview":
@@ -392,7 +392,8 @@ class MPCPolicy(BasePolicy):
             return w, d
         # preview: samples at t = j * interval, j = 1..n (the angle, scaled like delta_f)
         interval = self.config.preview_stride * dt
-        samples = observation[len(sim.STATE_OBS_NAMES) :].astype(float)
+        n = len(sim.STATE_OBS_NAMES)  # the preview samples follow the state entries
+        samples = observation[n : n + self.config.n_preview].astype(float)
         t_s = interval * np.arange(samples.size + 1)
         v_s = np.concatenate([[d0[0]], samples])
         t = dt * np.arange(N + 1)

@@ -128,3 +128,23 @@ def test_make_baseline(env: gym.Env) -> None:
     ):
         make_baseline("pid", env)
     assert set(BASELINES) == {"zero", "lqr", "lqr_ff", "lqg_ff", "mpc", "mpc_preview"}
+
+
+@pytest.mark.parametrize("name", ["lqr_ff", "mpc"])
+def test_baselines_read_the_peak_reward_observation_as_the_default_one(name: str) -> None:
+    """reward="peak" appends the running peak to the observation; the model-based baselines
+    ignore it and act exactly as on the default env (the same episode, the same currents)."""
+    options = nominal({"manoeuvre": "dlc", "speed_kmh": 80})
+    actions = []
+    for reward in ("quadratic", "peak"):
+        env = gym.make("TruckRoll-v0", reward=reward)
+        policy = make_baseline(name, env.unwrapped)
+        obs, _ = env.reset(seed=0, options=options)
+        run = []
+        for _ in range(120):
+            action, _ = policy.predict(obs)
+            obs, *_ = env.step(action)
+            run.append(action)
+        actions.append(np.array(run))
+    assert np.abs(actions[0]).max() > 0.05
+    np.testing.assert_array_equal(actions[0], actions[1])

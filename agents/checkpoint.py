@@ -76,7 +76,7 @@ ROLLOUT_STATE = ("_last_obs", "_last_episode_starts", "_last_original_obs", "ep_
 REBUILT_FIELDS = ("observation_space", "action_space", "policy_class", "lr_schedule",
                   "learning_rate", "clip_range", "clip_range_vf", "train_freq",
                   "replay_buffer_class", "rollout_buffer_class", "action_noise",
-                  "policy_kwargs", *ROLLOUT_STATE)  # fmt: skip
+                  "policy_kwargs", "target_entropy", *ROLLOUT_STATE)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -262,6 +262,9 @@ def safe_custom_objects(
         if key not in REBUILT_FIELDS:
             continue
         value = None if key in ROLLOUT_STATE else getattr(fresh, key, None)
+        if key == "target_entropy":  # TQC keeps it as a numpy scalar; set up with the networks
+            wanted = kwargs.get("target_entropy", "auto")
+            value = np.float32(-np.prod(env.action_space.shape) if wanted == "auto" else wanted)
         if key == "policy_kwargs":
             value = dict(value or {})
             net_arch = data[key].get("net_arch")

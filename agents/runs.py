@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 import yaml
+from sb3_contrib import TQC, CrossQ
 from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.buffers import ReplayBuffer
@@ -38,6 +39,8 @@ ALGOS: dict[str, type[BaseAlgorithm]] = {
     "ppo": PPO,
     "a2c": A2C,
     "ddpg": DDPG,
+    "tqc": TQC,  # sb3-contrib: truncated quantile critics (Kuznetsov et al. 2020)
+    "crossq": CrossQ,  # sb3-contrib: batch-normalised critics, no target network (Bhatt et al. 2024)
 }
 VECNORM_SUFFIX = "_vecnormalize.npz"
 LEGACY_VECNORM_SUFFIX = "_vecnormalize.pkl"

@@ -179,6 +179,8 @@ def test_bad_checkpoints_give_clear_errors(trained_run: Path, tmp_path: Path, ca
         ("ddpg", ["learning_starts:50", "batch_size:32"]),
         ("ppo", ["n_steps:16", "batch_size:64", "n_epochs:1"]),
         ("a2c", ["n_steps:8"]),
+        ("tqc", ["learning_starts:50", "batch_size:32"]),
+        ("crossq", ["learning_starts:50", "batch_size:32"]),
     ],
 )
 def test_train_cli_runs_every_algorithm(algo: str, overrides: list, tmp_path: Path) -> None:
@@ -204,7 +206,7 @@ def test_train_cli_runs_every_algorithm(algo: str, overrides: list, tmp_path: Pa
                        "--hyperparams", *overrides])  # fmt: skip
     assert code == 0
     after = model_timesteps(tmp_path / algo / "TruckRoll-v0_2" / "TruckRoll-v0.zip")
-    if algo in ("sac", "td3", "ddpg"):
+    if algo in ("sac", "td3", "ddpg", "tqc", "crossq"):
         assert after == before + 100
     else:  # on-policy: whole rollouts of n_steps x n_envs
         assert after > before

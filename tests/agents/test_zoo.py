@@ -105,7 +105,7 @@ def test_yml_residual_is_an_env_wrapper_that_train_py_reads_back() -> None:
     assert "residual" not in raw  # rl_zoo3 would hand it to SAC.__init__
     assert raw["env_wrapper"] == [{WRAPPER_PATH: {"base": "lqr_ff", "scale": 0.3}}]
     assert WRAPPER_PATH == RESIDUAL_WRAPPER
-    for algo in ("sac", "td3", "ppo", "a2c", "ddpg"):
+    for algo in ("sac", "td3", "ppo", "a2c", "ddpg", "tqc", "crossq"):
         params = load_hyperparams(algo, ENV)
         assert params["residual"] == {"base": "lqr_ff", "scale": 0.3}, algo
         assert "env_wrapper" not in params

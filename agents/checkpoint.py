@@ -65,7 +65,8 @@ ZOO_STATS = "vecnormalize.pkl"
 
 #: env arguments that set the policy's interface (``reward``: the peak reward's observed running
 #: peak; the suite's metric does not depend on the reward); the rest (the plant) must match
-INTERFACE_KWARGS = ("action_mode", "observation", "sensor_noise", "steering_preview", "reward")
+INTERFACE_KWARGS = ("action_mode", "observation", "sensor_noise", "steering_preview",
+                    "steering_history", "reward")  # fmt: skip
 
 #: the rollout's running state in a zip: ``None``, which the next ``learn`` resets (the episode
 #: info windows start empty after a resume: only the ``rollout/ep_*`` logs see it)

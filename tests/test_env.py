@@ -331,6 +331,33 @@ def test_peak_reward_charges_sum_to_the_weighted_episode_peak(observation: str) 
     assert 0.3 < info["episode_peak_R"] < 1.0
 
 
+@pytest.mark.parametrize("observation", ["state", "sensors"])
+def test_steering_history_shows_the_steering_observed_before(observation: str) -> None:
+    """steering_history=T: the angle of the last T/0.1 instants, 0.1 s apart, after the preview
+    samples, exactly what the observation showed then (0 before the start); batched = single."""
+    from truckroll_env.vector import TruckRollVectorEnv
+
+    kwargs = {"observation": observation, "sensor_noise": 0.0, "steering_preview": 0.5}
+    env = gym.make("TruckRoll-v0", steering_history=1.0, **kwargs)
+    venv = TruckRollVectorEnv(2, steering_history=1.0, **kwargs)
+    names = env.unwrapped.observation_names
+    now, first = names.index("delta_f"), names.index("delta_f_0.10s_ago")
+    assert names[first - 1] == "delta_f_in_0.50s" and names[-1] == "delta_f_1.00s_ago"
+    options = {"manoeuvre": "dlc", "speed_kmh": 80, "onset_s": 0.5}
+    obs, _ = env.reset(seed=0, options=options)
+    batched, _ = venv.reset(seed=[9, 0], options=options)
+    assert not obs[first:].any()
+    seen = [obs[now]]
+    for _ in range(150):
+        obs, *_ = env.step(np.zeros(4, np.float32))
+        batched, *_ = venv.step(np.zeros((2, 4), np.float32))
+        seen.append(obs[now])
+    expected = [seen[-1 - 5 * j] for j in range(1, 11)]  # 0.1 s = 5 steps of 0.02 s
+    np.testing.assert_array_equal(obs[first:], np.array(expected, np.float32))
+    assert np.abs(obs[first:]).max() > 0.1
+    np.testing.assert_allclose(batched[1], obs, rtol=1e-6, atol=1e-7)
+
+
 def test_batched_peak_reward_equals_the_single_env() -> None:
     from truckroll_env.vector import TruckRollVectorEnv
 
@@ -355,6 +382,8 @@ def test_batched_peak_reward_equals_the_single_env() -> None:
         ({"action_mode": "common"}, "unknown action_mode 'common'; valid: independent"),
         ({"observation": "pixels"}, "unknown observation 'pixels'; valid: state, sensors"),
         ({"reward": "peak_R"}, "unknown reward 'peak_R'; valid: quadratic, peak"),
+        ({"steering_history": 0.05}, r"steering_history must be 0 \(off\) or a number of seconds"),
+        ({"steering_history": float("nan")}, "steering_history must be 0"),
         ({"dt": 0.0}, "dt must be a positive number"),
         ({"variant": "v2"}, "unknown variant 'v2'"),
         ({"manoeuvres": ["dlc", "loop"]}, "unknown manoeuvre 'loop'"),

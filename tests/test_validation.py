@@ -52,6 +52,8 @@ PLAUSIBLE: dict[str, st.SearchStrategy] = {
     "terminate_on_travel_limit": st.sampled_from([True, False, "no", 0]),
     "steering_preview": st.floats(-1, 6) | st.sampled_from([0.0, 0.01, 0.1, 1.0, 5.0]),
     "vary_manoeuvres": st.sampled_from([True, False, "yes"]),
+    "reward": st.sampled_from(["quadratic", "peak", "Peak", None]),
+    "steering_history": st.floats(-1, 6) | st.sampled_from([0.0, 0.01, 0.1, 2.0, True]),
 }
 FIELDS = [f.name for f in dataclasses.fields(EnvConfig)]
 OPTIONS: dict[str, st.SearchStrategy] = {

@@ -239,6 +239,7 @@ class TruckBatch:
         self._steering = np.zeros((N, 0))
         self._steering_rate = np.zeros((N, 0))
         self._preview_offsets = 1 + config.preview_stride * np.arange(1, config.n_preview + 1)
+        self._history_offsets = config.preview_stride * np.arange(1, config.n_history + 1)
         self._rows = np.arange(N)
         self._groups_dirty = True
         self._group: Any = None
@@ -257,8 +258,9 @@ class TruckBatch:
         self._susp_one = (0.0, 0.0)
         self._peak_reward = config.reward == "peak"
         self._plain_state_obs = (
-            config.observation == "state" and not config.n_preview and not self._peak_reward
-        )
+            config.observation == "state" and not config.n_preview and not config.n_history
+            and not self._peak_reward
+        )  # fmt: skip
         # steps of steering a step reads ahead: the next sample and the farthest preview
         self._lookahead = 2 + (int(self._preview_offsets[-1]) if config.n_preview else 0)
 
@@ -382,6 +384,10 @@ class TruckBatch:
             if ahead.size and ahead.max() >= self._steering.shape[1]:
                 self._extend_tables()
             raw = np.concatenate([raw, self._steering[idx[:, None], ahead]], axis=1)
+        if cfg.n_history:  # the steering of the past samples; straight ahead before the start
+            back = self.step_count[idx][:, None] - self._history_offsets[None, :]
+            past = self._steering[np.asarray(idx)[:, None], np.maximum(back, 0)]
+            raw = np.concatenate([raw, np.where(back >= 0, past, 0.0)], axis=1)
         if self._peak_reward:  # the running peak makes the peak reward Markov
             raw = np.concatenate([raw, self.peak_R[idx, None]], axis=1)
         obs = raw * self._inv_scales

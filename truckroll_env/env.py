@@ -86,7 +86,10 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     With ``steering_preview=T`` (s) both observations end with the steering angle at the next
     ``T / 0.1`` instants 0.1 s apart (``delta_f_in_0.10s``, ...; scale 0.1 rad): what a driver model,
     a planned path or a map could tell the controller. Off by default: the baselines and the
-    benchmark's headline numbers are causal without it. With ``reward="peak"`` the observation
+    benchmark's headline numbers are causal without it. With ``steering_history=T`` (s) the
+    observation then holds the steering angle of the last ``T / 0.1`` instants 0.1 s apart
+    (``delta_f_0.10s_ago``, ...; 0 before the episode's start): causal, what the controller has
+    seen, kept so that a memoryless policy can tell a manoeuvre's phase. With ``reward="peak"`` the observation
     ends with one more entry, the episode's running peak ``max(|R_f|, |R_r|)`` so far
     (``peak_R_so_far``, scale 1), which the peak reward depends on.
 
@@ -174,6 +177,7 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``steering_preview`` | 0.0 | seconds of future steering in the observation (0, or 0.1-5 s) |
     | ``vary_manoeuvres`` | True | draw onset, direction and shape; False: the nominal shape at 1 s, turning left first (the fixed prior of earlier versions, a leak: for studies only) |
     | ``reward`` | ``"quadratic"`` | or ``"peak"``: also charge each rise of the running peak ``|R|`` (see Rewards) |
+    | ``steering_history`` | 0.0 | seconds of past steering in the observation (0, or 0.1-5 s) |
 
     ```python
     >>> import gymnasium as gym
@@ -195,7 +199,7 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
       shape, and a 12.5 s episode (the fixed prior remains as ``vary_manoeuvres=False``); physical
       bump stops; a causal steering rate; ``info["cost"]`` is the constraint cost (the reward's
       cost is ``info["reward_cost"]``); the ``reward="peak"`` option (``info["cost_peak"]``,
-      zero by default).
+      zero by default) and the ``steering_history`` observation.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}

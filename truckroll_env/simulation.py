@@ -202,6 +202,7 @@ class EnvConfig:
     steering_preview: float = 0.0
     vary_manoeuvres: bool = True
     reward: str = "quadratic"
+    steering_history: float = 0.0
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -273,6 +274,17 @@ class EnvConfig:
                 f"s), got {p!r}"
             )
         put("steering_preview", float(p))
+        h = self.steering_history
+        ok = is_real(h) and math.isfinite(float(h)) and (
+            float(h) == 0.0 or PREVIEW_INTERVAL - 1e-9 <= float(h) <= MAX_PREVIEW
+        )
+        if not ok:
+            raise ValueError(
+                f"steering_history must be 0 (off) or a number of seconds in "
+                f"[{PREVIEW_INTERVAL:g}, {MAX_PREVIEW:g}] (one sample every {PREVIEW_INTERVAL:g} "
+                f"s), got {h!r}"
+            )
+        put("steering_history", float(h))
 
     @property
     def episode_steps(self) -> int:
@@ -288,6 +300,11 @@ class EnvConfig:
     def n_preview(self) -> int:
         """Number of future steering samples in the observation."""
         return int(round(self.steering_preview / (self.preview_stride * self.dt)))
+
+    @property
+    def n_history(self) -> int:
+        """Number of past steering samples in the observation."""
+        return int(round(self.steering_history / (self.preview_stride * self.dt)))
 
     @property
     def n_actions(self) -> int:
@@ -645,16 +662,19 @@ def observation_scales(config: EnvConfig) -> np.ndarray:
             + [SCALE_STEERING, SCALE_SPEED]
         )
     peak = [1.0] if config.reward == "peak" else []  # the running peak |R| is already of order 1
-    return np.array(scales + [SCALE_STEERING] * config.n_preview + peak)
+    steering = [SCALE_STEERING] * (config.n_preview + config.n_history)
+    return np.array(scales + steering + peak)
 
 
 def observation_names(config: EnvConfig) -> tuple[str, ...]:
-    """The names of the observation's entries, preview samples last."""
+    """The names of the observation's entries: the state or sensor entries, then the preview
+    samples, the past samples and the running peak, as configured."""
     base = STATE_OBS_NAMES if config.observation == "state" else SENSOR_OBS_NAMES
     interval = config.preview_stride * config.dt
     preview = tuple(f"delta_f_in_{j * interval:.2f}s" for j in range(1, config.n_preview + 1))
+    history = tuple(f"delta_f_{j * interval:.2f}s_ago" for j in range(1, config.n_history + 1))
     peak = ("peak_R_so_far",) if config.reward == "peak" else ()
-    return base + preview + peak
+    return base + preview + history + peak
 
 
 __all__ = [

@@ -24,7 +24,7 @@ import re
 import shutil
 import signal
 import sys
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -341,6 +341,33 @@ class Reseed(BaseCallback):
         return True
 
 
+class PeakEvalCallback(EvalCallback):
+    """SB3's ``EvalCallback`` that also keeps the evaluation episodes' peak ``max|R|``.
+
+    After each evaluation, :attr:`last_mean_peak_R` is the mean peak over its episodes (NaN
+    until the first evaluation, or when the env reports no ``episode_peak_R``): what the callbacks
+    run after an evaluation (their ``parent``) read, e.g. a sweep's pruning.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._peaks: list[float] = []
+
+    @property
+    def last_mean_peak_R(self) -> float:
+        return float(np.mean(self._peaks)) if self._peaks else float("nan")
+
+    def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+        super()._log_success_callback(locals_, globals_)
+        if locals_["done"] and "episode_peak_R" in locals_["info"]:
+            self._peaks.append(float(locals_["info"]["episode_peak_R"]))
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+            self._peaks = []  # this evaluation's episodes only
+        return super()._on_step()
+
+
 class RolloverMetrics(BaseCallback):
     """TensorBoard scalars of rollover risk: episode peak ``max|R|`` and the rollover rate."""
 
@@ -418,11 +445,17 @@ def _close(*envs: VecEnv | None) -> None:
             pass  # Ctrl-C also reached the subprocess workers
 
 
-def train(spec: RunSpec) -> Path:
+def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
     """Run one training; return the run folder.
 
     Everything is built and checked (hyperparameters, envs, the model or the checkpoint to
     resume) before the run folder is claimed, so that a failed start leaves none behind.
+
+    :param after_eval: callbacks run after every evaluation (none without one: ``eval_freq`` or
+        ``eval_episodes`` 0); each one's ``parent`` is the :class:`PeakEvalCallback`
+        (``last_mean_reward``, ``last_mean_peak_R``, ``num_timesteps``). One returning ``False``
+        ends the training there (as SB3's ``StopTrainingOnNoModelImprovement`` does), and the run is
+        saved as after a full budget.
     """
     torch.set_num_threads(max(spec.threads, 1))
     params = load_hyperparams(spec.algo, spec.env_id, spec.conf_file, spec.hyperparams)
@@ -481,19 +514,20 @@ def train(spec: RunSpec) -> Path:
         callbacks: list[BaseCallback] = [RolloverMetrics()]
         if eval_env is not None:
             eval_seed = spec.seed + EVAL_SEED_OFFSET
-            callbacks.append(
-                EvalCallback(
-                    eval_env,
-                    callback_on_new_best=SaveBestStats(run),
-                    callback_after_eval=Reseed(eval_env, eval_seed),
-                    n_eval_episodes=spec.eval_episodes,
-                    eval_freq=max(spec.eval_freq // n_envs, 1),
-                    log_path=str(run),
-                    best_model_save_path=str(run),
-                    deterministic=True,
-                    verbose=spec.verbose,
-                )
+            evaluation = PeakEvalCallback(
+                eval_env,
+                callback_on_new_best=SaveBestStats(run),
+                callback_after_eval=CallbackList([Reseed(eval_env, eval_seed), *after_eval]),
+                n_eval_episodes=spec.eval_episodes,
+                eval_freq=max(spec.eval_freq // n_envs, 1),
+                log_path=str(run),
+                best_model_save_path=str(run),
+                deterministic=True,
+                verbose=spec.verbose,
             )
+            for callback in after_eval:  # SB3 sets the parent of the list, not of its members
+                callback.parent = evaluation
+            callbacks.append(evaluation)
         if spec.save_freq > 0:
             callbacks.append(SaveWithStats(spec.save_freq, run / "checkpoints"))
     except BaseException:

@@ -29,7 +29,8 @@ pruning: every seed runs its whole budget, or the statistics over seeds would be
 ``--report`` evaluates the completed runs on the suite as one group over seeds
 (:func:`agents.evaluate.evaluate_paths`: mean, IQM and 95 % bootstrap intervals). With
 ``--search``, each trial samples hyperparameters from :data:`SEARCH_SPACES` (after rl_zoo3's
-``hyperparams_opt.py``) and trains on the first seed of ``--seeds``; evaluations during training
+``hyperparams_opt.py``; the keys ``--hyperparams`` gives stay fixed) and trains on the first
+seed of ``--seeds``; evaluations during training
 are reported to the trial and the pruner (``--pruner``) may stop it there.
 
 The objective (minimised) is the mean peak ``max|R|`` over ``--val-episodes`` validation episodes
@@ -227,11 +228,13 @@ def open_storage_once(spec: StorageSpec) -> optuna.storages.BaseStorage:
             engine_kwargs = {"connect_args": {"timeout": 60}}
         else:
             engine_kwargs = {"pool_pre_ping": True}
-        return optuna.storages.RDBStorage(
-            spec.target, engine_kwargs=engine_kwargs, heartbeat_interval=HEARTBEAT_INTERVAL_S,
-            grace_period=GRACE_PERIOD_S,
-            heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=3),
-        )  # fmt: skip
+        with _experimental_ok():
+            return optuna.storages.RDBStorage(
+                spec.target, engine_kwargs=engine_kwargs, heartbeat_interval=HEARTBEAT_INTERVAL_S,
+                grace_period=GRACE_PERIOD_S,
+                heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(
+                    max_retry=3),
+            )  # fmt: skip
     except Exception as exc:  # SQLAlchemy, a driver or the OS: all mean the same to the user
         if _is_collision(exc):
             raise _Collision(str(exc).splitlines()[0]) from None
@@ -239,6 +242,15 @@ def open_storage_once(spec: StorageSpec) -> optuna.storages.BaseStorage:
         if isinstance(exc, ModuleNotFoundError):
             reason = f"its database driver is missing ({exc.name}: pip install it)"
         raise SweepError(f"--storage {spec.shown!r}: cannot open it: {reason}") from None
+
+
+@contextmanager
+def _experimental_ok() -> Iterator[None]:
+    """Optuna marks the heartbeat and its retry experimental (since 2.8): used knowingly, so its
+    warning is not shown to every worker."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+        yield
 
 
 def _is_collision(exc: Exception) -> bool:
@@ -255,20 +267,32 @@ def _is_collision(exc: Exception) -> bool:
 
 
 def sample_hyperparams(
-    trial: optuna.Trial, algo: str, n_envs: int, base: Mapping[str, Any] | None = None
+    trial: optuna.Trial,
+    algo: str,
+    n_envs: int,
+    base: Mapping[str, Any] | None = None,
+    fixed: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The hyperparameter overrides of one trial, sampled from :data:`SEARCH_SPACES`.
 
     :param n_envs: the training envs (PPO's batch is cut to a rollout of ``n_steps * n_envs``).
     :param base: the hyperparameters the sample overrides (their ``policy_kwargs`` is kept, with
         the sampled ``net_arch``).
+    :param fixed: what ``--hyperparams`` gives: those keys are not searched (``net_arch`` is not
+        when its ``policy_kwargs`` names one), and ``n_steps`` among them bounds PPO's batch.
     :raises SweepError: no search space for ``algo``.
     """
     if algo not in SEARCH_SPACES:
         raise SweepError(f"--search: no search space for --algo {algo!r}; "
                          f"valid: {', '.join(SEARCH_SPACES)}")  # fmt: skip
+    fixed = dict(fixed or {})
+    skip = set(fixed)
+    if "net_arch" in policy_kwargs_from(fixed.get("policy_kwargs") or {}):
+        skip.add("net_arch")
     out: dict[str, Any] = {}
     for name, (kind, *args) in SEARCH_SPACES[algo].items():
+        if name in skip:
+            continue
         if kind == "log":
             out[name] = trial.suggest_float(name, args[0], args[1], log=True)
         elif kind == "float":
@@ -286,7 +310,8 @@ def sample_hyperparams(
     if algo == "sac" and "train_freq" in out:
         out["gradient_steps"] = out["train_freq"]
     if algo == "ppo" and "batch_size" in out:
-        out["batch_size"] = min(out["batch_size"], out.get("n_steps", 2048) * n_envs)
+        n_steps = out.get("n_steps", fixed.get("n_steps", (base or {}).get("n_steps", 2048)))
+        out["batch_size"] = min(out["batch_size"], int(n_steps) * n_envs)
     return out
 
 
@@ -662,7 +687,7 @@ def run_trial(
     trial.set_user_attr("worker", worker_id())
     overrides = dict(config.hyperparams)
     if config.search:
-        overrides.update(sample_hyperparams(trial, config.algo, n_envs, params))
+        overrides.update(sample_hyperparams(trial, config.algo, n_envs, params, config.hyperparams))
     trial.set_user_attr("hyperparams", _jsonable(overrides))
     pruning = PruneOnEvaluation(trial)
     spec = RunSpec(
@@ -726,7 +751,8 @@ def run_worker(config: SweepConfig) -> tuple[optuna.Study, list[TrialOutcome]]:
     pruner = make_pruner(config.pruner if config.search else "none", config.eval_freq)
     outcomes: list[TrialOutcome] = []
     while True:
-        optuna.storages.fail_stale_trials(study)  # a dead worker's trial: failed and queued again
+        with _experimental_ok():  # a dead worker's trial: failed and queued again
+            optuna.storages.fail_stale_trials(study)
         trial_id = claim_waiting_trial(storage, config.study)
         if trial_id is None:
             break
@@ -883,8 +909,6 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    # the heartbeat and its retry are marked experimental since Optuna 2.8: used knowingly
-    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     try:
         config = SweepConfig(
             algo=args.algo, env_id=args.env, study=args.study, storage=args.storage,

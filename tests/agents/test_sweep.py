@@ -65,6 +65,10 @@ def test_two_workers_share_a_search_study_and_lose_no_trial(search_study: optuna
         assert (marker["trial"], marker["state"]) == (t.number, t.state.name)
         assert t.user_attrs["seed"] == 0  # --search trains on the first seed
     assert len({t.user_attrs["worker"] for t in trials}) == 2
+    # the evaluations during training reported their mean peak |R| (not the return) at the step
+    for t in trials:
+        assert t.intermediate_values and all(step % 64 == 0 for step in t.intermediate_values)
+        assert all(0.0 < v < 1.5 for v in t.intermediate_values.values())
     # each trial sampled its own hyperparameters; the fixed ones stayed as given
     assert len({t.params["learning_rate"] for t in trials}) == 4
     assert all("n_steps" not in t.params and t.user_attrs["hyperparams"]["n_steps"] == 32

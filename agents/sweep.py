@@ -801,6 +801,8 @@ def trials_table(study: optuna.Study) -> str:
             state += f" (skipped: {t.user_attrs['skipped']})"
         elif "pruned_at_step" in t.user_attrs:
             state += f" at step {t.user_attrs['pruned_at_step']}"
+        elif "error" in t.user_attrs:
+            state += f" ({str(t.user_attrs['error'])[:60]})"
         # a pruned trial's value is Optuna's last reported one (training evaluation): not shown
         value = f"{t.value:.4f}" if t.state == TrialState.COMPLETE and t.value is not None else "-"
         lines.append(f"| {t.number} | {state} | {t.user_attrs.get('seed', '-')} | "

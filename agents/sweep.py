@@ -13,8 +13,10 @@ together. Optuna's ``study.optimize`` is not used: when the queue runs dry it cr
 and its ``MaxTrialsCallback`` is checked only after a trial, so two workers that finish at the
 same moment can both start one more. A trial that fails (an error, a worker killed) is marked
 ``FAIL``; running the command again plans a new trial in its place (the same seed without
-``--search``). On a database URL, a worker's heartbeat lets the others fail a dead worker's
-trial after :data:`GRACE_PERIOD_S` and queue it again. A trial taken while an equivalent one
+``--search``). On SQLite and database URLs, a worker's heartbeat lets the others fail the trial
+of a worker that died outright (SIGKILL, a lost machine) after :data:`GRACE_PERIOD_S` and queue
+it again; a journal file has no heartbeat, and such a trial stays ``RUNNING`` there until it is
+told otherwise (``study.tell(number, state=TrialState.FAIL)``). A trial taken while an equivalent one
 already runs or ran (two restarted workers that both re-planned a failed trial) ends as ``FAIL``
 with the user attribute ``skipped`` and trains nothing.
 

@@ -261,3 +261,23 @@ def test_search_space_sample_and_its_train_command() -> None:
     assert parse_key_values(flag[1:], "--hyperparams") == params  # train.py reads it back
     sac = sweep.sample_hyperparams(optuna.create_study().ask(), "sac", 1)
     assert sac["gradient_steps"] == sac["train_freq"]
+
+
+@pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
+def test_a_dead_workers_trial_is_queued_again(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import time
+
+    monkeypatch.setattr(sweep, "HEARTBEAT_INTERVAL_S", 1)
+    monkeypatch.setattr(sweep, "GRACE_PERIOD_S", 1)
+    config = sweep.SweepConfig(algo="ppo", env_id="TruckRoll-v0", study="s", seeds=[7])
+    storage = sweep.open_storage(sweep.parse_storage(None, tmp_path, "s"))
+    study = sweep.join_study(storage, config)
+    trial_id = sweep.claim_waiting_trial(storage, "s")
+    storage.record_heartbeat(trial_id)  # one beat, then the worker "dies"
+    time.sleep(2.5)
+    optuna.storages.fail_stale_trials(study)
+    states = [t.state for t in study.get_trials()]
+    assert states == [TrialState.FAIL, TrialState.WAITING]
+    retry = study.get_trials()[1]
+    assert retry.user_attrs["seed"] == 7
+    assert sweep.skip_reason(retry, study.get_trials(), study.user_attrs[sweep.PLAN_KEY]) == ""

@@ -5,7 +5,8 @@
 * :func:`simulate_passive`: the truck without actuators (6 states,
   :meth:`truckroll_env.model.TruckModel.passive`) driven by the env's steering samples, so that the
   evaluation can put "passive" beside the policies. It has no policy because it has no input.
-* :func:`make_baseline`: the baselines by name (``"zero"``, ``"lqr"``, ``"lqr_ff"``).
+* :func:`make_baseline`: the baselines by name (``"zero"``, ``"lqr"``, ``"lqr_ff"``, ``"lqg_ff"``,
+  ``"mpc"``, ``"mpc_preview"``, ``"lqr_preview"``).
 * :func:`rollout`: one episode of a policy in a single env, with its summary metrics.
 
 >>> from truckroll_env.manoeuvres import make_manoeuvre
@@ -23,6 +24,7 @@ import numpy as np
 
 from agents.lqg import LQGFeedforwardPolicy
 from agents.lqr import LQRFeedforwardPolicy, LQRPolicy
+from agents.lqr_preview import LQRPreviewPolicy
 from agents.mpc import make_mpc
 from agents.policy import BasePolicy, ZeroCurrentPolicy
 from truckroll_env.core import rollout as core_rollout
@@ -111,13 +113,18 @@ BASELINES: dict[str, Callable[[Any], BasePolicy]] = {
     # the steering of the next steering_preview seconds, read from the observation: run it in
     # an env made with steering_preview (TruckRollPreview-v0)
     "mpc_preview": lambda env: make_mpc(env, preview=True),
+    # the preview LQR reads the same previewed steering (an env made with steering_preview)
+    "lqr_preview": LQRPreviewPolicy,
 }
+#: the baselines that read the steering preview: run them in an env made with steering_preview > 0
+PREVIEW_BASELINES: tuple[str, ...] = ("mpc_preview", "lqr_preview")
 
 
 def make_baseline(name: str, env: Any) -> BasePolicy:
     """The baseline policy ``name`` for ``env``, with its default settings.
 
-    :param name: ``"zero"``, ``"lqr"``, ``"lqr_ff"``, ``"mpc"`` or ``"mpc_preview"``.
+    :param name: ``"zero"``, ``"lqr"``, ``"lqr_ff"``, ``"lqg_ff"``, ``"mpc"``, ``"mpc_preview"`` or
+        ``"lqr_preview"`` (the last two need an env made with ``steering_preview > 0``).
     :param env: the env it will act in.
     :raises ValueError: on an unknown name, listing the valid ones.
     """

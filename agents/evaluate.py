@@ -43,7 +43,7 @@ import numpy as np
 from tqdm import tqdm
 
 import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
-from agents.baselines import make_baseline
+from agents.baselines import PREVIEW_BASELINES, make_baseline
 from agents.checkpoint import CheckpointPolicy
 from agents.policy import BasePolicy
 from agents.runs import TRUST_FLAG, parse_key_values
@@ -57,7 +57,8 @@ from truckroll_env.reward import reward_from_cost, stage_cost
 from truckroll_env.units import DEG
 
 BASELINES = (
-    "passive", "zero", "lqr", "lqr_ff", "lqg_ff", "mpc", "mpc_preview", "bound", "bound_relaxed",
+    "passive", "zero", "lqr", "lqr_ff", "lqg_ff", "mpc", "mpc_preview", "lqr_preview", "bound",
+    "bound_relaxed",
 )  # fmt: skip
 #: the baselines of train.py's closing comparison: all but the MPCs, whose QPs take minutes
 QUICK_BASELINES = tuple(b for b in BASELINES if not b.startswith("mpc"))
@@ -207,9 +208,10 @@ def evaluate(
 ) -> list[EpisodeResult]:
     """Run every policy (objects, or baseline names of :data:`BASELINES`) on every case.
 
-    ``mpc_preview`` is given the true steering of the next ``PREVIEW_SECONDS`` through its env's
-    observation, and ``lqg_ff`` the noisy ``"sensors"`` observation (the same episodes: the
-    observation changes what a policy sees, not what it meets).
+    ``mpc_preview`` and ``lqr_preview`` are given the true steering of the next ``PREVIEW_SECONDS``
+    through their env's observation (unless ``env_kwargs`` sets a ``steering_preview``), and
+    ``lqg_ff`` the noisy ``"sensors"`` observation (the same episodes: the observation changes
+    what a policy sees, not what it meets).
 
     :param progress: draw a bar over the policies x cases episodes on stderr (stdout, which
         carries the table, is untouched).
@@ -229,7 +231,7 @@ def evaluate(
                 if entry not in BASELINES:
                     raise ValueError(f"unknown baseline {entry!r}; valid: {', '.join(BASELINES)}")
                 kwargs = dict(env_kwargs)
-                if entry == "mpc_preview" and not kwargs.get("steering_preview"):
+                if entry in PREVIEW_BASELINES and not kwargs.get("steering_preview"):
                     kwargs["steering_preview"] = PREVIEW_SECONDS
                 if entry == "lqg_ff":  # it estimates the state from the noisy sensors
                     kwargs["observation"] = "sensors"
@@ -276,7 +278,7 @@ def scenario_cases(n: int, seed: int, speed_kmh: float) -> tuple[Case, ...]:
 #: per track: its env arguments, its bound's preview (s), the baselines that may run on it
 TRACK_BOUNDS: dict[str, tuple[float, tuple[str, ...]]] = {
     "TruckRoll-v0": (0.0, ("zero", "lqr", "lqr_ff", "mpc")),
-    "TruckRollPreview-v0": (PREVIEW_SECONDS, ("lqr_ff", "mpc_preview")),
+    "TruckRollPreview-v0": (PREVIEW_SECONDS, ("lqr_ff", "lqr_preview", "mpc_preview")),
     # the causal track observed through noisy sensors (no side slip): the causal bound still holds
     "TruckRoll-v0, sensors": (0.0, ("zero", "lqg_ff")),
 }

@@ -36,7 +36,7 @@ import gymnasium as gym
 import numpy as np
 from PIL import Image, ImageDraw
 
-from agents.baselines import BASELINES, make_baseline
+from agents.baselines import BASELINES, PREVIEW_BASELINES, make_baseline
 from agents.suite import EVAL_SUITE, suite
 from truckroll_env import PREVIEW_SECONDS  # importing truckroll_env registers TruckRoll-v0
 
@@ -53,7 +53,8 @@ _LABEL_TEXT = (20, 20, 20)
 _ENDED_TEXT = (200, 0, 0)  # the renderer's warning red
 #: Panel labels of the baselines (a checkpoint is labelled with its run's name).
 BASELINE_LABELS = {"zero": "zero current", "lqr": "LQR", "lqr_ff": "LQR-FF", "lqg_ff": "LQG-FF",
-                   "mpc": "MPC", "mpc_preview": "MPC with preview"}  # fmt: skip
+                   "mpc": "MPC", "mpc_preview": "MPC with preview",
+                   "lqr_preview": "LQR with preview"}  # fmt: skip
 #: Width of the grey line between two panels, px.
 DIVIDER_PX = 2
 _DIVIDER = (150, 150, 150)
@@ -98,7 +99,7 @@ def load_policies(specs: Sequence[str], trusted: bool = False) -> list[Watched]:
             kwargs: dict[str, Any] = {}
             if spec == "lqg_ff":
                 kwargs["observation"] = "sensors"
-            if spec == "mpc_preview":
+            if spec in PREVIEW_BASELINES:
                 kwargs["steering_preview"] = PREVIEW_SECONDS
             env = gym.make("TruckRoll-v0", **kwargs)
             policy = make_baseline(spec, env.unwrapped)

@@ -127,4 +127,4 @@ def test_make_baseline(env: gym.Env) -> None:
         ValueError, match="unknown baseline 'pid'; valid baselines: zero, lqr, lqr_ff"
     ):
         make_baseline("pid", env)
-    assert set(BASELINES) == {"zero", "lqr", "lqr_ff", "lqg_ff", "mpc", "mpc_preview"}
+    assert set(BASELINES) == {"zero", "lqr", "lqr_ff", "lqg_ff", "mpc", "mpc_preview", "lqr_preview"}

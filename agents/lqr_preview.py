@@ -5,7 +5,7 @@ The classic finite-preview controller (M. Tomizuka, "Optimal continuous finite p
 the plant augmented with a delay line of the known disturbance. Here the disturbance is the
 steering angle, which an env made with ``steering_preview=T`` shows ``T`` seconds ahead.
 
-Design model (see ``docs/lqr.md``, "Preview"):
+Design model (see ``docs/lqr.md``, "Preview LQR"):
 
 * Plant, coordinates and cost are LQR-FF's (:func:`agents.lqr.design_system`: the 10-state
   antisymmetric model at the env's ``dt``, scaled observation coordinates, the env's quadratic
@@ -78,7 +78,7 @@ from truckroll_env.units import KMH
 
 #: the steering models beyond the preview horizon
 PREVIEW_TAILS = ("oscillator", "decay")
-DEFAULT_TAIL = "oscillator"  # measured against "decay" in docs/lqr.md ("Preview")
+DEFAULT_TAIL = "oscillator"  # measured against "decay": docs/lqr.md, "Preview LQR"
 TAIL_DECAY_S = 0.5  # s, time constant of the "decay" tail (assumed: about a lane change's half period)
 _NZ = 10  # design plant states
 

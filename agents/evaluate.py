@@ -49,6 +49,7 @@ from agents.policy import BasePolicy
 from agents.runs import TRUST_FLAG, parse_key_values
 from agents.seeds import BOOTSTRAP_SEED, N_RESAMPLES, check_resamples
 from agents.seeds import report as report_seeds
+from agents.seeds import run_info, seed_statistics
 from agents.suite import Case, suite
 from truckroll_env import PREVIEW_SECONDS
 from truckroll_env import simulation as sim
@@ -324,6 +325,21 @@ def evaluate_tracks(
                    and c.env_kwargs.get("observation", "state")
                    == kwargs.get("observation", "state")]  # fmt: skip
         results = evaluate([*learned, *names], cases, kwargs)
+        groups = seed_statistics([run_info(c) for c in learned], results) if len(learned) > 1 else []
+        for g in groups:  # a configuration's seeds, pooled: mean [95 % CI] over seeds
+            if g.n_seeds < 2:
+                continue
+            rs = [r for r in results if r.policy in g.policies]
+            relaxed, strict = bound(preview, True), bound(preview, False)
+            clair = bound(None, True) if np.isfinite(bound(None, True)) else bound(None, False)
+            rows.append({
+                "track": track, "policy": f"{g.group}, {g.n_seeds} seeds", "mean_peak_R": g.mean,
+                "mean_peak_R_ci": list(g.mean_ci), "vs_track_bound": g.mean / relaxed,
+                "vs_track_bound_relief_shut": g.mean / strict, "vs_clairvoyant": g.mean / clair,
+                "rollovers": sum(r.rollover for r in rs),
+                "stop_contact_steps": int(sum(r.violation_steps for r in rs)),
+                "relief_steps": int(sum(r.relief_steps for r in rs)),
+            })  # fmt: skip
         for row in summarise(results):
             rs = [r for r in results if r.policy == row["policy"]]
             relaxed, strict = bound(preview, True), bound(preview, False)
@@ -361,8 +377,10 @@ def tracks_table(rows: Sequence[dict[str, Any]]) -> str:
         return f"{value:.2f}" if np.isfinite(value) else "-"
 
     for r in rows:
+        ci = r.get("mean_peak_R_ci")
+        peak = f"{r['mean_peak_R']:.3f}" + (f" [{ci[0]:.3f}, {ci[1]:.3f}]" if ci else "")
         lines.append(
-            f"| {r['track']} | {r['policy']} | {r['mean_peak_R']:.3f} | {ratio(r['vs_track_bound'])} | "
+            f"| {r['track']} | {r['policy']} | {peak} | {ratio(r['vs_track_bound'])} | "
             f"{ratio(r['vs_track_bound_relief_shut'])} | {ratio(r['vs_clairvoyant'])} | "
             f"{r['rollovers']} | {r['stop_contact_steps']} | {r['relief_steps']} |"
         )

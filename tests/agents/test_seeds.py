@@ -194,3 +194,36 @@ def test_report_groups_two_or_more_checkpoints_only(tmp_path: Path, capsys) -> N
     assert [g.n_seeds for g in groups] == [2] and groups[0].mean == pytest.approx(0.8)
     out = capsys.readouterr().out
     assert "| 2 | 0.800 [0.700, 0.900] |" in out and (tmp_path / "seeds.csv").exists()
+
+
+def test_the_per_track_table_pools_a_configurations_seeds(monkeypatch) -> None:
+    """--tracks: the seeds of one configuration get a pooled row, mean of the per-seed mean peaks
+    with its bootstrap interval, beside each seed's own row and the track's bound."""
+    import agents.checkpoint
+    import agents.evaluate as ev
+
+    class FakeCheckpoint(SimpleNamespace):
+        def __init__(self, path: str, trusted: bool = False) -> None:
+            seed = int(path[-1])
+            files = SimpleNamespace(config=config(seed), model=Path(f"/runs/{path}/best_model.zip"))
+            super().__init__(name=path, files=files, env_kwargs={})
+
+    peaks = {"s0": (0.6, 0.7, 0.8), "s1": (0.7, 0.8, 0.9), "s2": (0.65, 0.75, 0.85)}
+
+    def fake_evaluate(policies, cases, kwargs):
+        names = [getattr(p, "name", p) for p in policies]
+        return [r for n in names for r in episodes_of(n, peaks.get(n, (0.7, 0.7, 0.7)))]
+
+    monkeypatch.setattr(agents.checkpoint, "CheckpointPolicy", FakeCheckpoint)
+    monkeypatch.setattr(ev, "evaluate", fake_evaluate)
+    bounds = {"bounds": [{"preview_s": 0.0, "relax_relief": False, "mean_peak": 0.5},
+                         {"preview_s": None, "relax_relief": False, "mean_peak": 0.4}]}  # fmt: skip
+    rows = ev.evaluate_tracks(["s0", "s1", "s2"], [], bounds, baselines={})
+    causal = [r for r in rows if r["track"] == "TruckRoll-v0"]
+    pooled = next(r for r in causal if r["policy"].endswith("3 seeds"))
+    assert pooled["mean_peak_R"] == pytest.approx(0.75, abs=1e-12)
+    low, high = pooled["mean_peak_R_ci"]
+    assert 0.7 - 1e-12 <= low < 0.75 < high <= 0.8 + 1e-12
+    assert pooled["vs_track_bound_relief_shut"] == pytest.approx(0.75 / 0.5)
+    assert {r["policy"] for r in causal} >= {"s0", "s1", "s2"}
+    assert "0.750 [" in ev.tracks_table(rows)

@@ -47,9 +47,8 @@ from agents.baselines import PREVIEW_BASELINES, make_baseline
 from agents.checkpoint import CheckpointPolicy
 from agents.policy import BasePolicy
 from agents.runs import TRUST_FLAG, parse_key_values
-from agents.seeds import BOOTSTRAP_SEED, N_RESAMPLES, check_resamples
+from agents.seeds import BOOTSTRAP_SEED, N_RESAMPLES, check_resamples, run_info, seed_statistics
 from agents.seeds import report as report_seeds
-from agents.seeds import run_info, seed_statistics
 from agents.suite import Case, suite
 from truckroll_env import PREVIEW_SECONDS
 from truckroll_env import simulation as sim

@@ -1,15 +1,20 @@
-# PPO on TruckRoll-v0 (rl_zoo3 format): many trucks in the batched env, residual on LQR-FF.
-TruckRoll-v0: &truckroll
-  n_timesteps: 1000000
+# PPO on the TruckRoll tracks (rl_zoo3 format): many trucks in the batched env and large batches.
+# Each block is the track's recipe; docs/training.md has the levers tried and the results over
+# five seeds (`python -m agents.sweep ... --seeds 0 1 2 3 4`, the commands beside them).
+
+# causal track: a residual on LQR-FF (its zero residual is LQR-FF), 2 M steps (about 3 min on
+# 2 cores alone, 5-6 min when shared)
+TruckRoll-v0:
+  n_timesteps: 2000000
   policy: MlpPolicy
-  n_envs: 16
+  n_envs: 256
   normalize: "{'norm_obs': True, 'norm_reward': False}"
   env_kwargs:
     action_mode: antisymmetric
   env_wrapper:  # the residual agent: its action is added to LQR-FF's (agents/residual.py)
     - agents.residual.ResidualWrapper: {base: lqr_ff, scale: 0.3}
-  n_steps: 256
-  batch_size: 512
+  n_steps: 64
+  batch_size: 4096
   n_epochs: 10
   learning_rate: 0.0003
   gamma: 0.99
@@ -18,8 +23,25 @@ TruckRoll-v0: &truckroll
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
 
-# the preview track (steering of the next 1 s in the observation): the same recipe
-TruckRollPreview-v0: *truckroll
+# preview track (1 s of true steering observed): from scratch, 6 M steps (the curve flattens
+# after about 4 M; 2 M reach 0.657 on seed 0); a residual on LQR-FF, which ignores the preview,
+# learns less
+TruckRollPreview-v0:
+  n_timesteps: 6000000
+  policy: MlpPolicy
+  n_envs: 256
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  env_kwargs:
+    action_mode: antisymmetric
+  n_steps: 64
+  batch_size: 4096
+  n_epochs: 10
+  learning_rate: 0.0003
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
 
 default:
   n_timesteps: 1000000

@@ -1,6 +1,6 @@
 """Train a valve-current policy on TruckRoll-v0 with Stable-Baselines3 (rl_zoo3's flags).
 
-    python train.py --algo sac                      # the default budget: 12 min 18 s measured on 2 cores
+    python train.py --algo sac                      # the default budget: 12 min 18 s measured on 2 cores shared with one other job
     python train.py --algo ppo -n 200000 --seed 1 -tb runs/tb
     python train.py --algo sac -i logs/sac/TruckRoll-v0_1 -n 50000   # resume its latest save
 

@@ -1,4 +1,4 @@
-# SAC on TruckRoll-v0, rl_zoo3 format. The default budget finishes in 12 min 18 s (measured) on 2 CPU
+# SAC on TruckRoll-v0, rl_zoo3 format. The default budget finishes in 12 min 18 s (measured, one other job on the cores) on 2 CPU
 # cores (64x64 networks, one torch thread). A residual agent: it learns a correction on top of LQR
 # with steering feedforward (see agents/residual.py and docs/training.md for what was tried).
 TruckRoll-v0: &truckroll

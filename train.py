@@ -23,19 +23,8 @@ import argparse  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
-from agents.runs import TRUST_FLAG  # noqa: E402
+from agents.runs import TRUST_FLAG, positive_int  # noqa: E402
 from agents.training import ALGOS, VEC_ENVS, RunSpec, parse_key_values, train  # noqa: E402
-
-
-def positive_int(text: str) -> int:
-    """An argparse type: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:

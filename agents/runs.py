@@ -13,6 +13,7 @@ import it (training -> evaluate -> checkpoint -> runs).
 
 from __future__ import annotations
 
+import argparse
 import ast
 import os
 import pickle
@@ -579,3 +580,14 @@ def find_replay_buffer(model: BaseAlgorithm, model_path: str | os.PathLike[str],
         model.load_replay_buffer(legacy)
         return legacy, model.replay_buffer.size() * model.replay_buffer.n_envs
     return None, 0
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1 (``-n``, ``--n-envs``, ``--n-trials`` ...)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value

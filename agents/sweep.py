@@ -73,7 +73,7 @@ import optuna  # noqa: E402
 from optuna.trial import FrozenTrial, TrialState  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
-from agents.runs import ALGOS, parse_key_values, policy_kwargs_from  # noqa: E402
+from agents.runs import ALGOS, parse_key_values, policy_kwargs_from, positive_int  # noqa: E402
 
 #: validation episodes: ``reset(seed=VALIDATION_SEED_BASE + k)``, k < ``--val-episodes``
 VALIDATION_SEED_BASE = 9_000
@@ -861,16 +861,6 @@ def report_runs(study: optuna.Study, config: SweepConfig) -> list[dict[str, Any]
 # ---------------------------------------------------------------------------------- command line
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m agents.sweep", description=__doc__.splitlines()[0])
     p.add_argument("--algo", default="ppo", choices=list(ALGOS), help="RL algorithm")
@@ -879,7 +869,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--storage", default=None,
                    help="a .db file (SQLite), a .log/.jsonl file (journal) or a database URL "
                         "(postgresql://user:pass@host/db); default <log folder>/<study>.db")  # fmt: skip
-    p.add_argument("--n-trials", type=_positive_int, default=None,
+    p.add_argument("--n-trials", type=positive_int, default=None,
                    help="the study's trials over all workers (--search; default: one per seed)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0],
                    help="training seeds: one trial each, or (--search) the first for every trial")
@@ -887,15 +877,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pruner", default="median", choices=list(PRUNERS),
                    help="stop poor trials on their evaluation curve (--search only)")
     p.add_argument("--sampler-seed", type=int, default=0, help="the TPE sampler's seed (+ trial)")
-    p.add_argument("--val-episodes", type=_positive_int, default=20,
+    p.add_argument("--val-episodes", type=positive_int, default=20,
                    help=f"validation episodes of the objective (seeds {VALIDATION_SEED_BASE}+k)")
     p.add_argument("--report", action="store_true",
                    help="at the end, the completed runs on the suite, grouped over their seeds")
     p.add_argument("--baselines", nargs="*", default=None,
                    help="baselines of --report (default: train.py's, all but the MPCs)")
-    p.add_argument("-n", "--n-timesteps", type=_positive_int, default=None,
+    p.add_argument("-n", "--n-timesteps", type=positive_int, default=None,
                    help="each trial's budget (default: the yml's)")
-    p.add_argument("--n-envs", type=_positive_int, default=None, help="training envs per trial")
+    p.add_argument("--n-envs", type=positive_int, default=None, help="training envs per trial")
     p.add_argument("--hyperparams", nargs="*", default=None, metavar="KEY:VALUE",
                    help="hyperparameters of every trial (--search samples over them)")
     p.add_argument("-conf", "--conf-file", default=None, help="a yml instead of hyperparams/<algo>.yml")

@@ -180,6 +180,19 @@ class RandomizationRanges:
         return vehicle.replace(m_s=vehicle.m_s * self.payload[1], h=vehicle.h * self.cg_height[1])
 
 
+def _check_sampled_seconds(name: str, value: Any) -> float:
+    """A span of steering samples in the observation: 0 (off) or 0.1-5 s."""
+    ok = is_real(value) and math.isfinite(float(value)) and (
+        float(value) == 0.0 or PREVIEW_INTERVAL - 1e-9 <= float(value) <= MAX_PREVIEW
+    )
+    if not ok:
+        raise ValueError(
+            f"{name} must be 0 (off) or a number of seconds in [{PREVIEW_INTERVAL:g}, "
+            f"{MAX_PREVIEW:g}] (one sample every {PREVIEW_INTERVAL:g} s), got {value!r}"
+        )
+    return float(value)
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """The validated configuration of a TruckRoll env; its fields are the env's keyword
@@ -263,28 +276,8 @@ class EnvConfig:
                 f"{self.randomization.cg_height[1]:g} falls over at rest); narrow "
                 f"RandomizationRanges {self.randomization}"
             )
-        p = self.steering_preview
-        ok = is_real(p) and math.isfinite(float(p)) and (
-            float(p) == 0.0 or PREVIEW_INTERVAL - 1e-9 <= float(p) <= MAX_PREVIEW
-        )
-        if not ok:
-            raise ValueError(
-                f"steering_preview must be 0 (off) or a number of seconds in "
-                f"[{PREVIEW_INTERVAL:g}, {MAX_PREVIEW:g}] (one sample every {PREVIEW_INTERVAL:g} "
-                f"s), got {p!r}"
-            )
-        put("steering_preview", float(p))
-        h = self.steering_history
-        ok = is_real(h) and math.isfinite(float(h)) and (
-            float(h) == 0.0 or PREVIEW_INTERVAL - 1e-9 <= float(h) <= MAX_PREVIEW
-        )
-        if not ok:
-            raise ValueError(
-                f"steering_history must be 0 (off) or a number of seconds in "
-                f"[{PREVIEW_INTERVAL:g}, {MAX_PREVIEW:g}] (one sample every {PREVIEW_INTERVAL:g} "
-                f"s), got {h!r}"
-            )
-        put("steering_history", float(h))
+        for name in ("steering_preview", "steering_history"):
+            put(name, _check_sampled_seconds(name, getattr(self, name)))
 
     @property
     def episode_steps(self) -> int:

@@ -62,6 +62,7 @@ from agents.lqr import (
     SteeringOscillator,
     _env_config,
     design_lqr,
+    feedforward_design_args,
     speed_key,
 )
 from agents.policy import BasePolicy
@@ -224,15 +225,9 @@ class LQGFeedforwardPolicy(BasePolicy):
             )
         super().__init__(len(sim.observation_names(config)), config.n_actions)
         self.config = config
-        self.weights = config.reward_weights if weights is None else weights
-        if not isinstance(self.weights, RewardWeights):
-            raise ValueError(f"weights must be a RewardWeights, got {weights!r}")
-        self.multipliers = _FF_MULTIPLIERS if multipliers is None else multipliers
-        if not isinstance(self.multipliers, LQRMultipliers):
-            raise ValueError(f"multipliers must be an LQRMultipliers, got {multipliers!r}")
-        self.oscillator = SteeringOscillator() if oscillator is None else oscillator
-        if not isinstance(self.oscillator, SteeringOscillator):
-            raise ValueError(f"oscillator must be a SteeringOscillator, got {oscillator!r}")
+        self.weights, self.multipliers, self.oscillator = feedforward_design_args(
+            config, weights, multipliers, oscillator, _FF_MULTIPLIERS
+        )
         self.plant_process_std = _positive("plant_process_std", plant_process_std)
         self.steering_process_std = _positive("steering_process_std", steering_process_std)
         self.scales = sim.observation_scales(config)

@@ -292,6 +292,30 @@ def _env_config(env: Any) -> sim.EnvConfig:
     )
 
 
+def feedforward_design_args(
+    config: sim.EnvConfig,
+    weights: RewardWeights | None,
+    multipliers: LQRMultipliers | None,
+    oscillator: SteeringOscillator | None,
+    default_multipliers: LQRMultipliers,
+) -> tuple[RewardWeights, LQRMultipliers, SteeringOscillator]:
+    """The checked cost weights (default: the env's), multipliers and steering oscillator of a
+    design with steering feedforward (LQG, preview LQR).
+
+    :raises ValueError: an argument of the wrong type, named.
+    """
+    weights = config.reward_weights if weights is None else weights
+    multipliers = default_multipliers if multipliers is None else multipliers
+    oscillator = SteeringOscillator() if oscillator is None else oscillator
+    for name, value, cls in (("weights", weights, RewardWeights),
+                             ("multipliers", multipliers, LQRMultipliers),
+                             ("oscillator", oscillator, SteeringOscillator)):  # fmt: skip
+        if not isinstance(value, cls):
+            article = "an" if cls is LQRMultipliers else "a"
+            raise ValueError(f"{name} must be {article} {cls.__name__}, got {value!r}")
+    return weights, multipliers, oscillator
+
+
 class LQRPolicy(BasePolicy):
     """Gain-scheduled discrete LQR state feedback on the env's ``"state"`` observation.
 

@@ -67,6 +67,7 @@ from agents.lqr import (
     SteeringOscillator,
     _env_config,
     design_system,
+    feedforward_design_args,
     speed_key,
 )
 from agents.policy import BasePolicy
@@ -272,15 +273,9 @@ class LQRPreviewPolicy(BasePolicy):
             )
         super().__init__(len(sim.observation_scales(config)), config.n_actions)
         self.config = config
-        self.weights = config.reward_weights if weights is None else weights
-        if not isinstance(self.weights, RewardWeights):
-            raise ValueError(f"weights must be a RewardWeights, got {weights!r}")
-        self.multipliers = DEFAULT_FF_MULTIPLIERS if multipliers is None else multipliers
-        if not isinstance(self.multipliers, LQRMultipliers):
-            raise ValueError(f"multipliers must be an LQRMultipliers, got {multipliers!r}")
-        self.oscillator = SteeringOscillator() if oscillator is None else oscillator
-        if not isinstance(self.oscillator, SteeringOscillator):
-            raise ValueError(f"oscillator must be a SteeringOscillator, got {oscillator!r}")
+        self.weights, self.multipliers, self.oscillator = feedforward_design_args(
+            config, weights, multipliers, oscillator, DEFAULT_FF_MULTIPLIERS
+        )
         _check_tail(tail, decay_s)
         self.tail, self.decay_s = tail, float(decay_s)
         self.scales = sim.observation_scales(config)

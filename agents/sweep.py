@@ -419,6 +419,10 @@ class PruneOnEvaluation(BaseCallback):
         step = int(parent.num_timesteps)
         self.trial.report(value, step)
         self.reported.append((step, value))
+        model = self.model
+        total = getattr(model, "_total_timesteps", None)
+        if total is not None and step + parent.eval_freq * model.n_envs > total:
+            return True  # the last evaluation: the budget is spent, pruning would only lose it
         if self.trial.should_prune():
             self.pruned_at = step
             return False

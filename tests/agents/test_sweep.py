@@ -226,10 +226,11 @@ def test_the_median_pruner_stops_a_curve_worse_than_the_median() -> None:
             params={"x": 0.5}, distributions=dist, value=0.6,
             intermediate_values={100: 0.8 + 0.01 * k, 200: 0.7 + 0.01 * k}))  # fmt: skip
 
-    def evaluation(trial: optuna.Trial, step: int, peak: float) -> bool:
+    def evaluation(trial: optuna.Trial, step: int, peak: float, total: int = 1000) -> bool:
         callback = sweep.PruneOnEvaluation(trial)
         callback.parent = SimpleNamespace(last_mean_peak_R=peak, num_timesteps=step,
-                                          last_mean_reward=0.0)  # fmt: skip
+                                          last_mean_reward=0.0, eval_freq=eval_freq)  # fmt: skip
+        callback.model = SimpleNamespace(_total_timesteps=total, n_envs=1)
         return callback._on_step()
 
     worse = study.ask()
@@ -240,6 +241,10 @@ def test_the_median_pruner_stops_a_curve_worse_than_the_median() -> None:
     assert evaluation(better, 100, 0.9)
     assert evaluation(better, 200, 0.705)  # below the median: goes on
     assert study.get_trials()[3].intermediate_values == {100: 0.95, 200: 0.75}  # reported
+    # at the budget's last evaluation nothing is saved by pruning: the trial completes
+    last = study.ask()
+    assert evaluation(last, 100, 0.95, total=200)
+    assert evaluation(last, 200, 0.75, total=200)
 
 
 def test_search_space_sample_and_its_train_command() -> None:

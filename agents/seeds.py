@@ -373,7 +373,9 @@ def plot_seeds(groups: Sequence[GroupStats], path: Path, baselines: Mapping[str,
                if k not in (0, 3)]  # fmt: skip
     for k, (name, value) in enumerate(baselines.items()):
         if np.isfinite(value):
-            ax.axhline(value, color=colours[k % len(colours)], ls="--", lw=1.0, label=name)
+            # past the colours, another line style: no two baselines drawn alike
+            style = ("--", "-.", ":")[(k // len(colours)) % 3]
+            ax.axhline(value, color=colours[k % len(colours)], ls=style, lw=1.0, label=name)
     ax.set_xticks(positions, [textwrap.fill(g.group, 18) for g in groups], fontsize=7)
     ax.set_ylabel("per-seed mean peak abs(R) over the suite")
     ax.set_title("per-seed scores (dots, box), baselines (dashed)", fontsize=9)

@@ -49,6 +49,7 @@ from agents.runs import (
     NormalizationStats,
     algo_kwargs_from,
     config_from_zoo,
+    describe_run,
     find_replay_buffer,
     find_stats,
     legacy_vecnormalize_path,
@@ -148,15 +149,35 @@ def _files(model: Path, run: Path) -> CheckpointFiles:
     return CheckpointFiles(model, stats, config, label)
 
 
-def resolve(path: str | os.PathLike[str]) -> CheckpointFiles:
+#: which model of a run folder to load: its best evaluation's, or its final one
+MODEL_CHOICES = ("best", "final")
+
+
+def resolve(path: str | os.PathLike[str], model: str = "best") -> CheckpointFiles:
     """Find the model to evaluate, its statistics and its run's config for a folder or a
-    ``.zip``: in a folder, ``best_model.zip``, else the first model."""
+    ``.zip``. In a run folder, ``model="best"`` takes ``best_model.zip`` (the best evaluation
+    during training), else the first model; ``model="final"`` the model saved at the end of the
+    training, ``<env_id>.zip``. A ``.zip`` is taken as it is.
+
+    :raises ValueError: a missing path or model, an unknown ``model``.
+    """
+    if model not in MODEL_CHOICES:
+        raise ValueError(f"unknown model {model!r}; valid: {', '.join(MODEL_CHOICES)}")
     p = Path(path)
     if not p.exists():
         raise ValueError(f"checkpoint {str(p)!r} not found")
     if p.is_dir():
         candidates = [p / "best_model.zip", *sorted(p.glob("*.zip"))]
         settings = None if (p / "config.yml").is_file() else zoo_settings(p)
+        if model == "final":
+            env_id = (settings.name if settings is not None else
+                      ((read_config(p / "config.yml") if (p / "config.yml").is_file() else {})
+                       .get("args") or {}).get("env_id"))  # fmt: skip
+            final = p / f"{env_id}.zip"
+            if not env_id or not final.is_file():
+                raise ValueError(f"checkpoint folder {str(p)!r} holds no final model "
+                                 f"({env_id or '<env id>'}.zip): the run did not end")  # fmt: skip
+            return _files(final, p)
         if settings is not None:  # rl_zoo3 saves the statistics of its final model only
             candidates.insert(0, p / f"{settings.name}.zip")
         model = next((c for c in candidates if c.is_file()), None)
@@ -180,15 +201,38 @@ def latest_save(path: str | os.PathLike[str]) -> CheckpointFiles:
     saves = [m for m in sorted(p.glob("*.zip")) if m.name != "best_model.zip"]
     saves += sorted((p / "checkpoints").glob("*.zip"))
     steps: dict[Path, int] = {}
+    unreadable: list[str] = []
     for save in saves:
         try:
+            check_readable(save)
             steps[save] = model_timesteps(save)
-        except ValueError:  # a save cut short (the run was killed while writing it): skip it
-            continue
+        except ValueError as exc:  # a save cut short (a kill while writing, an older version)
+            unreadable.append(str(exc))
+    if unreadable:
+        fallback = "the newest readable save" if steps else "best_model.zip"
+        warnings.warn(f"{'; '.join(unreadable)}: skipped, resuming from {fallback}",
+                      UserWarning, stacklevel=2)  # fmt: skip
     if not steps:
         return resolve(p)  # best_model.zip, or a clear error
     newest = max(steps, key=lambda m: (steps[m], m.parent == p))
     return _files(newest, p)
+
+
+def check_readable(path: str | os.PathLike[str]) -> None:
+    """Check that every member of a model zip is whole (their CRCs): a save cut short by a kill
+    (with versions that wrote in place) is refused here, with its name, rather than half-read.
+
+    :raises ValueError: not a zip, or a member that does not read back whole.
+    """
+    path = Path(path)
+    try:
+        with zipfile.ZipFile(path) as archive:
+            bad = archive.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        raise ValueError(f"checkpoint {str(path)!r} is not a readable SB3 model ({exc})") from None
+    if bad is not None:
+        raise ValueError(f"checkpoint {str(path)!r} is not a readable SB3 model (its {bad} is "
+                         "corrupt)")
 
 
 def _guess_algos(data: dict[str, Any], config: dict[str, Any]) -> list[str]:
@@ -375,6 +419,8 @@ class CheckpointPolicy(BasePolicy):
         (another ``dt``, variant, ...) is refused.
     :param trusted: also read what only a pickle can hold (old ``.pkl`` statistics, zip fields
         that cannot be rebuilt): only for files from a trusted source, since a pickle can run code.
+    :param model: of a run folder, ``"best"`` (``best_model.zip``) or ``"final"`` (the model at
+        the end of training): :func:`resolve`.
     """
 
     def __init__(
@@ -383,9 +429,12 @@ class CheckpointPolicy(BasePolicy):
         device: str = "cpu",
         env_kwargs: dict[str, Any] | None = None,
         trusted: bool = False,
+        model: str = "best",
     ) -> None:
-        self.files = resolve(path)
+        self.files = resolve(path, model)
         self.name = self.files.label
+        #: what the policy is, in words (for titles): :func:`describe_run`
+        self.description = describe_run(self.files.config)
         trained_kwargs = dict(self.files.config.get("env_kwargs") or {})
         suite_kwargs = dict(env_kwargs or {})
         defaults = _env_defaults()

@@ -18,10 +18,10 @@ import ast
 import os
 import pickle
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 import torch
@@ -197,6 +197,36 @@ def env_wrapper_from_residual(params: Mapping[str, Any]) -> dict[str, Any]:
     return params
 
 
+#: how the tracks read in a title
+TRACK_TITLES = {"TruckRoll-v0": "causal", "TruckRollPreview-v0": "1 s preview"}
+
+
+def describe_run(config: Mapping[str, Any], seed: bool = True) -> str:
+    """What a run's policy is, in words, from its ``config.yml``: the algorithm, its base (a
+    residual on a baseline, or from scratch), the track and the observation, and (``seed``) the
+    seed; e.g. ``"SAC, residual on LQR-FF, causal, seed 0"``.
+
+    >>> describe_run({"args": {"algo": "ppo", "env_id": "TruckRollPreview-v0", "seed": 3}})
+    'PPO, from scratch, 1 s preview, seed 3'
+    """
+    args = config.get("args") or {}
+    algo = str(args.get("algo") or "policy").upper()
+    residual = (config.get("hyperparams") or {}).get("residual")
+    base = (f"residual on {_BASE_TITLES.get(residual.get('base', 'lqr_ff'), residual.get('base'))}"
+            if isinstance(residual, dict) else "from scratch")  # fmt: skip
+    env_id = str(args.get("env_id") or "TruckRoll-v0")
+    parts = [algo, base, TRACK_TITLES.get(env_id, env_id)]
+    if (config.get("env_kwargs") or {}).get("observation") == "sensors":
+        parts.append("sensors")
+    if seed and isinstance(args.get("seed"), int):
+        parts.append(f"seed {args['seed']}")
+    return ", ".join(parts)
+
+
+_BASE_TITLES = {"lqr_ff": "LQR-FF", "lqr": "LQR", "zero": "zero current", "lqg_ff": "LQG-FF",
+                "lqr_preview": "preview LQR"}  # fmt: skip
+
+
 def read_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     """A run's ``config.yml`` (safe YAML): a mapping whose ``args``, ``hyperparams`` and
     ``env_kwargs`` entries, where present, are mappings too."""
@@ -322,12 +352,32 @@ def _load_npz(path: Path, what: str) -> dict[str, np.ndarray]:
         raise ValueError(f"cannot read the {what} {str(path)!r}: {exc}") from None
 
 
+def write_atomically(path: str | os.PathLike[str], write: Callable[[BinaryIO], Any]) -> None:
+    """Write ``path`` through ``write(file)`` into a temporary file beside it, then rename it over
+    ``path``: a save interrupted midway (Ctrl-C, a kill, a full disk) leaves the old file whole,
+    and a reader never sees half a file. The temporary name (``.X.zip.<pid>.tmp``) matches no
+    pattern a reader looks for."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def save_model_zip(model: BaseAlgorithm, path: str | os.PathLike[str]) -> None:
+    """``model.save`` to ``path`` (a ``.zip``), atomically (:func:`write_atomically`)."""
+    write_atomically(path, model.save)
+
+
 def _save_npz(path: Path, arrays: Mapping[str, Any]) -> None:
     """Write ``path`` atomically: a save interrupted midway leaves the old file whole."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        np.savez(f, **arrays)
-    os.replace(tmp, path)
+    write_atomically(path, lambda f: np.savez(f, **arrays))
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ is checked before the run folder is made: a start that fails leaves no folder be
 from __future__ import annotations
 
 import os
+import pickle
 import re
 import shutil
 import signal
@@ -36,7 +37,12 @@ import numpy as np
 import torch
 import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.callbacks import (
+    BaseCallback,
+    CallbackList,
+    EvalCallback,
+    ProgressBarCallback,
+)
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import (
     DummyVecEnv,
@@ -64,8 +70,10 @@ from agents.runs import (  # noqa: F401  (re-exported: the training API names th
     replay_buffer_path,
     residual_from_env_wrapper,
     save_replay_buffer,
+    save_model_zip,
     save_stats,
     vecnormalize_path,
+    write_atomically,
 )
 from truckroll_env import TRACKS
 
@@ -284,7 +292,7 @@ def save_model(model: BaseAlgorithm, path: Path, replay_buffer: bool = False) ->
     """Save ``path`` (a ``.zip``) and, where the env is normalised, its statistics beside it
     (``X_vecnormalize.npz``); with ``replay_buffer``, an off-policy algorithm's buffer too
     (``X_replay_buffer.npz``, to resume from it)."""
-    model.save(path)
+    save_model_zip(model, path)
     venv = model.get_vec_normalize_env()
     if venv is not None:
         save_stats(venv, vecnormalize_path(path))
@@ -315,17 +323,16 @@ class SaveWithStats(BaseCallback):
         return True
 
 
-class SaveBestStats(BaseCallback):
-    """On a new best evaluation, save the statistics beside ``best_model.zip``."""
+class SaveBest(BaseCallback):
+    """On a new best evaluation, save ``best_model.zip`` and its statistics beside it, each
+    atomically (SB3's own ``best_model_save_path`` writes the zip in place)."""
 
     def __init__(self, run: Path) -> None:
         super().__init__()
         self.run = run
 
     def _on_step(self) -> bool:
-        venv = self.model.get_vec_normalize_env()
-        if venv is not None:
-            save_stats(venv, vecnormalize_path(self.run / "best_model.zip"))
+        save_model(self.model, self.run / "best_model.zip")
         return True
 
 
@@ -516,12 +523,12 @@ def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
             eval_seed = spec.seed + EVAL_SEED_OFFSET
             evaluation = PeakEvalCallback(
                 eval_env,
-                callback_on_new_best=SaveBestStats(run),
+                callback_on_new_best=SaveBest(run),
                 callback_after_eval=CallbackList([Reseed(eval_env, eval_seed), *after_eval]),
                 n_eval_episodes=spec.eval_episodes,
                 eval_freq=max(spec.eval_freq // n_envs, 1),
                 log_path=str(run),
-                best_model_save_path=str(run),
+                best_model_save_path=None,  # SaveBest writes it, atomically
                 deterministic=True,
                 verbose=spec.verbose,
             )
@@ -536,17 +543,21 @@ def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
         raise
 
     interrupted = False
+    # SB3's bar, held here: an interrupt skips its close, and rich would redraw it below the
+    # messages that follow
+    progress = ProgressBarCallback() if progress_wanted(spec.progress, sys.stdout) else None
     try:
         with on_sigterm():
             model.learn(
                 total_timesteps=n_timesteps,
-                callback=CallbackList(callbacks),
-                progress_bar=progress_wanted(spec.progress, sys.stdout),  # rich draws there
+                callback=CallbackList([*callbacks, *([progress] if progress else [])]),
                 reset_num_timesteps=not spec.trained_agent,
                 tb_log_name="tb",
             )
     except KeyboardInterrupt:
         interrupted = True
+        if progress is not None and getattr(progress, "pbar", None) is not None:
+            progress.pbar.close()
         print("\ninterrupted: saving the model", file=sys.stderr)
     with on_sigterm(signal.SIG_IGN):  # a second SIGTERM must not cut the save short
         final = run / f"{spec.env_id}.zip"
@@ -614,7 +625,8 @@ def write_zoo_stats(run: Path, env_id: str, model: BaseAlgorithm) -> None:
     venv = model.get_vec_normalize_env()
     if venv is not None:
         zoo_folder(run, env_id).mkdir(exist_ok=True)
-        venv.save(str(zoo_folder(run, env_id) / "vecnormalize.pkl"))
+        write_atomically(zoo_folder(run, env_id) / "vecnormalize.pkl",
+                         lambda f: pickle.dump(venv, f))  # as VecNormalize.save writes it
 
 
 def _versions() -> dict[str, str]:

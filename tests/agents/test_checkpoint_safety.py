@@ -310,13 +310,65 @@ def test_resume_continues_exactly_from_the_latest_save(tmp_path: Path, monkeypat
     # killed before the final save: the newest checkpoint, not the best model
     (run / FINAL).unlink()
     (run / "checkpoints/step_300.zip").write_bytes(b"PK\x03\x04 cut short")  # killed mid-save
-    assert latest_save(run).model == run / "checkpoints/step_200.zip"
+    with pytest.warns(UserWarning, match=r"step_300\.zip' is not a readable SB3 model"):
+        assert latest_save(run).model == run / "checkpoints/step_200.zip"
     # and through train(): 100 more steps on top of the 200, one line saying what was loaded
     capsys.readouterr()
-    resumed_run = train(spec(tmp_path, n_timesteps=100, trained_agent=str(run)))
+    with pytest.warns(UserWarning, match="step_300.zip"):
+        resumed_run = train(spec(tmp_path, n_timesteps=100, trained_agent=str(run)))
     assert model_timesteps(resumed_run / FINAL) == 300
     out = capsys.readouterr().out
     assert (
         f"resuming from {run / 'checkpoints/step_200.zip'} at 200 steps; replay buffer "
         "198 transitions (step_200_replay_buffer.npz)" in out
     )
+
+
+def test_a_save_cut_short_keeps_the_old_model_and_resume_falls_back(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    """Every save goes to a temporary file renamed over the old one: a save interrupted while
+    writing its tensors leaves the previous zip byte for byte and no stray file. A truncated zip
+    in place of the newest save (a kill with a version that wrote in place) is skipped by ``-i``
+    with a warning that names it, and the run resumes from the newest readable save."""
+    run = train(spec(tmp_path, n_timesteps=200, save_freq=100))
+    final = run / FINAL
+    before = final.read_bytes()
+    model = CheckpointPolicy(run).model
+    real_save = torch.save
+
+    def cut_short(obj, f, *args, **kwargs):  # writes part of the tensors, then the kill arrives
+        f.write(b"\x00" * 100)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(torch, "save", cut_short)
+    with pytest.raises(KeyboardInterrupt):
+        training.save_model(model, final)
+    monkeypatch.setattr(torch, "save", real_save)
+    assert final.read_bytes() == before
+    assert sorted(p.name for p in run.iterdir() if p.name.endswith(".tmp")) == []
+    assert model_timesteps(final) == 200
+
+    final.write_bytes(before[: len(before) // 2])  # the newest save, truncated midway
+    with pytest.warns(UserWarning, match=rf"{re.escape(repr(str(final)))} is not a readable SB3 model"):
+        assert latest_save(run).model == run / "checkpoints/step_200.zip"
+    capsys.readouterr()
+    with pytest.warns(UserWarning, match="resuming from the newest readable save"):
+        resumed = train(spec(tmp_path, n_timesteps=100, trained_agent=str(run)))
+    assert model_timesteps(resumed / FINAL) == 300
+    assert f"resuming from {run / 'checkpoints/step_200.zip'} at 200 steps" in capsys.readouterr().out
+
+
+def test_a_run_folder_gives_its_best_or_its_final_model(copy: Path) -> None:
+    """``--model best`` (the default) reads ``best_model.zip``, ``--model final`` the model saved
+    at the end of training; a folder without a final model, or another choice, is an error."""
+    from agents.checkpoint import resolve
+
+    assert CheckpointPolicy(copy).files.model == copy / "best_model.zip"
+    assert CheckpointPolicy(copy, model="final").files.model == copy / FINAL
+    with pytest.raises(ValueError, match="unknown model 'last'; valid: best, final"):
+        resolve(copy, "last")
+    (copy / FINAL).unlink()
+    with pytest.raises(ValueError, match=r"holds no final model \(TruckRoll-v0\.zip\)"):
+        resolve(copy, "final")
+    assert evaluate_main([str(copy), "--model", "final", "--cases", "dlc_60"]) == 2

@@ -44,7 +44,7 @@ from tqdm import tqdm
 
 import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
 from agents.baselines import PREVIEW_BASELINES, make_baseline
-from agents.checkpoint import CheckpointPolicy
+from agents.checkpoint import MODEL_CHOICES, CheckpointPolicy
 from agents.policy import BasePolicy
 from agents.runs import TRUST_FLAG, parse_key_values
 from agents.seeds import BOOTSTRAP_SEED, N_RESAMPLES, check_resamples, run_info, seed_statistics
@@ -500,7 +500,8 @@ def plot_case(results: Sequence[EpisodeResult], case: str, path: Path) -> None:
         ax.axhline(1.0, color="r", lw=0.8, ls="--")
         ax.axhline(-1.0, color="r", lw=0.8, ls="--")
     axes[-1].set_xlabel("time (s)")
-    fig.suptitle(f"case {case}: a trace that stops early is a lift-off (red dashes: |R| = 1)")
+    fig.suptitle(f"case {case}: lower |R| is better; a trace that stops early is a lift-off "
+                 "(red dashes: |R| = 1)", fontsize=10)
     # the legend sits above the panels, off the data
     handles, names = axes[1].get_legend_handles_labels()
     fig.legend(handles, names, loc="upper center", bbox_to_anchor=(0.5, 0.97), ncol=3,
@@ -522,9 +523,13 @@ def evaluate_paths(
     progress: bool = False,
     n_resamples: int = N_RESAMPLES,
     bootstrap_seed: int = BOOTSTRAP_SEED,
+    model: str = "best",
 ) -> list[dict[str, Any]]:
     """Load checkpoints, evaluate them with the baselines, print and write the results, then
     the checkpoints grouped by configuration over their seeds (:mod:`agents.seeds`).
+
+    :param model: which model of each run folder: ``"best"`` (``best_model.zip``, the best
+        evaluation during training) or ``"final"`` (the model at the end of training).
 
     :param plot_cases: cases to plot (with ``out``); each must be among the cases run.
     :param progress: a bar over the episodes on stderr while they run (see :func:`evaluate`).
@@ -540,8 +545,8 @@ def evaluate_paths(
     if not_run:
         raise ValueError(f"cannot plot {', '.join(not_run)}: not among the cases run "
                          f"({', '.join(names)})")  # fmt: skip
-    checkpoints = [CheckpointPolicy(p, device=device, env_kwargs=env_kwargs, trusted=trusted)
-                   for p in paths]  # fmt: skip
+    checkpoints = [CheckpointPolicy(p, device=device, env_kwargs=env_kwargs, trusted=trusted,
+                                    model=model) for p in paths]  # fmt: skip
     policies: list[BasePolicy | str] = [*checkpoints, *baselines]
     results = evaluate(policies, selected, env_kwargs, progress=progress)
     rows = summarise(results)
@@ -572,6 +577,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "else the first case run)")  # fmt: skip
     parser.add_argument("--env-kwargs", nargs="*", default=None, help="plant arguments, key:value")
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--model", choices=MODEL_CHOICES, default="best",
+                        help="which model of a run folder: best (best_model.zip, the best "
+                             "evaluation during training; the default) or final (the model at "
+                             "the end of training)")  # fmt: skip
     parser.add_argument(TRUST_FLAG, action="store_true",
                         help="also read pickles (old .pkl statistics, pickled zip fields): a "
                              "pickle can run code, so only for checkpoints you trust")  # fmt: skip
@@ -618,7 +627,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             plot_cases=plot if args.out else (),
             env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"), device=args.device,
             trusted=args.trust_checkpoint, progress=progress_wanted(args.progress, sys.stderr),
-            n_resamples=args.resamples, bootstrap_seed=args.bootstrap_seed,
+            n_resamples=args.resamples, bootstrap_seed=args.bootstrap_seed, model=args.model,
         )  # fmt: skip
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -892,7 +892,7 @@ def plot_bounds(
         ax.plot(xs, [r.mean_peak for r in relaxed], "s--", label="relaxed relief (valid for all)")
     ax.set_xticks(xs, ["inf" if math.isinf(r.preview_s) else f"{r.preview_s:g}" for r in strict])
     ax.set_xlabel("preview T (s)")
-    ax.set_ylabel("bound on the mean peak max|R| (-)")
+    ax.set_ylabel("bound on the mean peak max|R| (-), lower is better")
     ax.set_title(title, fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend()

@@ -45,6 +45,8 @@ from typing import Any, Protocol
 import numpy as np
 from scipy.stats import trim_mean
 
+from agents.runs import describe_run
+
 #: the resamples of the bootstrap (rliable's examples use 2000 to 50 000)
 N_RESAMPLES = 2000
 CONFIDENCE = 0.95
@@ -142,6 +144,32 @@ def group_name(key: Mapping[str, Any]) -> str:
     budget = f" {int(steps)} steps" if isinstance(steps, float) else ""
     model = str(key.get("model", "")).removesuffix(".zip")
     return f"{args.get('algo', '?')} {args.get('env_id', '?')}{budget} {model} #{digest}"
+
+
+def group_title(info: RunInfo) -> str:
+    """What a configuration is, in words, for a figure: :func:`agents.runs.describe_run` without
+    the seed, its budget and which model (best or final), e.g. ``"PPO, residual on LQR-FF,
+    causal, 2 M steps, best model"``."""
+    if not info.config:
+        return info.policy
+    steps = info.config.get("n_timesteps")
+    parts = [describe_run(info.config, seed=False)]
+    if isinstance(steps, (int, float)) and not isinstance(steps, bool):
+        parts.append(f"{steps / 1e6:g} M steps" if steps >= 1e5 else f"{int(steps)} steps")
+    model = info.model.removesuffix(".zip")
+    parts.append("best model" if model == "best_model" else f"model {model}")
+    return ", ".join(parts)
+
+
+def group_titles(groups: Mapping[str, Sequence[RunInfo]]) -> dict[str, str]:
+    """Each group's :func:`group_title`; where two groups would read alike, with the short hash
+    of its configuration (the one in its name) appended."""
+    titles = {name: group_title(runs[0]) for name, runs in groups.items()}
+    counts: dict[str, int] = {}
+    for title in titles.values():
+        counts[title] = counts.get(title, 0) + 1
+    return {name: (f"{t} ({name.rsplit(' #', 1)[-1]})" if counts[t] > 1 and " #" in name else t)
+            for name, t in titles.items()}  # fmt: skip
 
 
 def group_runs(runs: Sequence[RunInfo]) -> dict[str, list[RunInfo]]:
@@ -243,6 +271,8 @@ class GroupStats:
     note: str = ""
     confidence: float = CONFIDENCE
     per_seed: list[dict[str, Any]] = field(default_factory=list, repr=False)
+    #: what the configuration is, in words (figures): :func:`group_titles`
+    title: str = ""
 
     @property
     def n_seeds(self) -> int:
@@ -306,8 +336,13 @@ def seed_statistics(runs: Sequence[RunInfo], episodes: Sequence[Episode],
                     n_resamples: int = N_RESAMPLES, seed: int = BOOTSTRAP_SEED) -> list[GroupStats]:  # fmt: skip
     """:func:`group_stats` of every configuration among ``runs`` (:func:`group_runs`); every
     group is resampled from the same ``seed``."""
-    return [group_stats(name, members, episodes, n_resamples, seed)
-            for name, members in group_runs(runs).items()]  # fmt: skip
+    groups = group_runs(runs)
+    titles = group_titles(groups)
+    stats = [group_stats(name, members, episodes, n_resamples, seed)
+             for name, members in groups.items()]  # fmt: skip
+    for g in stats:
+        g.title = titles[g.group]
+    return stats
 
 
 def _value_ci(value: float, ci: tuple[float, float]) -> str:
@@ -376,9 +411,11 @@ def plot_seeds(groups: Sequence[GroupStats], path: Path, baselines: Mapping[str,
             # past the colours, another line style: no two baselines drawn alike
             style = ("--", "-.", ":")[(k // len(colours)) % 3]
             ax.axhline(value, color=colours[k % len(colours)], ls=style, lw=1.0, label=name)
-    ax.set_xticks(positions, [textwrap.fill(g.group, 18) for g in groups], fontsize=7)
-    ax.set_ylabel("per-seed mean peak abs(R) over the suite")
-    ax.set_title("per-seed scores (dots, box), baselines (dashed)", fontsize=9)
+    labels = [textwrap.fill(g.title or g.group, 20, break_long_words=False,
+                            break_on_hyphens=False) for g in groups]  # fmt: skip
+    ax.set_xticks(positions, labels, fontsize=7)
+    ax.set_ylabel("per-seed mean peak abs(R) over the suite (lower is better)")
+    ax.set_title("per-seed scores (dots, box), baselines (lines); lower is better", fontsize=9)
     ax.grid(alpha=0.3, axis="y")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)

@@ -51,7 +51,8 @@ GIF_COLORS = 96
 _LABEL_BACKGROUND = (255, 255, 255)
 _LABEL_TEXT = (20, 20, 20)
 _ENDED_TEXT = (200, 0, 0)  # the renderer's warning red
-#: Panel labels of the baselines (a checkpoint is labelled with its run's name).
+#: Panel labels of the baselines (a checkpoint is labelled with what it is: its algorithm, base,
+#: track and seed, :func:`agents.runs.describe_run`).
 BASELINE_LABELS = {"zero": "zero current", "lqr": "LQR", "lqr_ff": "LQR-FF", "lqg_ff": "LQG-FF",
                    "mpc": "MPC", "mpc_preview": "MPC with preview",
                    "lqr_preview": "LQR with preview"}  # fmt: skip
@@ -84,11 +85,12 @@ class Episode:
     options: dict[str, Any]
 
 
-def load_policies(specs: Sequence[str], trusted: bool = False) -> list[Watched]:
+def load_policies(specs: Sequence[str], trusted: bool = False, model: str = "best") -> list[Watched]:
     """The policies named by ``specs``: baseline names or checkpoint paths.
 
     :param specs: baseline names (:data:`agents.baselines.BASELINES`) or run folders / ``.zip``.
     :param trusted: read checkpoints with pickle where needed (only for files you trust).
+    :param model: of a run folder, ``"best"`` (``best_model.zip``) or ``"final"``.
     :raises ValueError: on an empty list, or a name that is neither a baseline nor a path.
     """
     if not specs:
@@ -108,8 +110,8 @@ def load_policies(specs: Sequence[str], trusted: bool = False) -> list[Watched]:
         elif Path(spec).exists():
             from agents.checkpoint import CheckpointPolicy
 
-            policy = CheckpointPolicy(spec, trusted=trusted)
-            watched.append(Watched(str(policy.name), policy, dict(policy.env_kwargs)))
+            policy = CheckpointPolicy(spec, trusted=trusted, model=model)
+            watched.append(Watched(policy.description, policy, dict(policy.env_kwargs)))
         else:
             raise ValueError(
                 f"policy {spec!r} is neither a baseline ({', '.join(BASELINES)}) "
@@ -417,6 +419,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help=f"panel size against 640x400 px (default {DEFAULT_SCALE})")  # fmt: skip
     parser.add_argument("--trust-checkpoint", action="store_true",
                         help="allow pickle in checkpoints (only for files you trust)")  # fmt: skip
+    parser.add_argument("--model", choices=("best", "final"), default="best",
+                        help="which model of a run folder: best (best_model.zip; the default) "
+                             "or final (the model at the end of training)")  # fmt: skip
     args = parser.parse_args(argv)
     try:
         if args.human == (args.out is not None):
@@ -428,7 +433,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         direction = None if args.direction is None else parse_direction(args.direction)
         episode = make_episode(case, args.manoeuvre, args.speed, args.amplitude, args.onset,
                                direction, args.seed)  # fmt: skip
-        watched = load_policies(args.policies, trusted=args.trust_checkpoint)
+        watched = load_policies(args.policies, trusted=args.trust_checkpoint, model=args.model)
         if args.human:
             play(watched, episode, args.seconds)
             return 0

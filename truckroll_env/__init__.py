@@ -11,7 +11,9 @@ Importing the package registers the two tracks of the benchmark with Gymnasium (
 
 from gymnasium.envs.registration import register, registry
 
-from truckroll_env.simulation import episode_steps
+# the episode's timing only: the package imports no model, so `python -m truckroll_env.model`
+# runs that module once, as the script
+from truckroll_env.manoeuvres import episode_steps
 
 __version__ = "0.1.0"
 

@@ -574,3 +574,17 @@ def draw_manoeuvre(
 #: The latest end time (s) of any valid manoeuvre: the latest onset, 3 s, plus the longest
 #: shape, the double lane change's 3 + 1.5 + 3 s.
 LATEST_END_TIME: float = latest_end_time()
+
+#: s, the control period of the env (the valve's current is held over it)
+DEFAULT_DT = 0.02
+#: s, after the latest end of any manoeuvre: measured, |R| is back under 5 % of its peak within
+#: 1.54 s of the steering's end (a step steer at 100 km/h, zero current)
+SETTLE_SECONDS = 2.0
+#: s, the episode length: every manoeuvre completes and settles inside it (the registered
+#: TimeLimit and every consumer's horizon are derived from it)
+EPISODE_SECONDS = LATEST_END_TIME + SETTLE_SECONDS
+
+
+def episode_steps(dt: float = DEFAULT_DT) -> int:
+    """Steps of an :data:`EPISODE_SECONDS` episode at control period ``dt`` (s)."""
+    return int(math.ceil(EPISODE_SECONDS / dt - 1e-9))

@@ -1,13 +1,13 @@
 """The integrated linear model: yaw-roll truck plus four ESVH actuators (numpy and scipy only).
 
-Source: ``docs/model.md`` s.2-5 ("spec s.N": its section N), the repaired, checked form of the
-model of seed 000. The model is ``E x' = A0 x + B01 w + B02 u`` with ``w = delta_f`` (front-wheel
-steering angle, rad) and ``u = [i_fl, i_fr, i_rl, i_rr]`` (valve currents, A), and continuous-time
-``x' = A x + B1 w + B2 u``. Every other part of TruckRoll (the env, the batched env, the LQR, the
+Source: ``docs/model.md`` s.2-5, the repaired, checked form of the model of Vu Van Dinh et al.,
+"Research on building a general model of active anti-roll system in trucks" (2026). The model
+is ``E x' = A0 x + B01 w + B02 u`` with ``w = delta_f`` (front-wheel steering angle, rad) and
+``u = [i_fl, i_fr, i_rl, i_rr]`` (valve currents, A), and continuous-time ``x' = A x + B1 w + B2 u``. Every other part of TruckRoll (the env, the batched env, the LQR, the
 bound and the analyses) builds on :class:`TruckModel`.
 
-Two variants differ by three signs (spec section 3): ``"consistent"`` (default) and ``"published"``
-(the seed as printed, for reproducing it).
+Two variants differ by three signs (``docs/model.md`` s.3): ``"consistent"`` (default) and
+``"published"`` (the paper as printed, for reproducing it).
 
 Run ``python -m truckroll_env.model --speed-kmh 60`` for a summary of both variants.
 """
@@ -122,7 +122,7 @@ AXLE_MAP = AxleMap()
 
 @dataclass(frozen=True)
 class VariantSigns:
-    """The three sign switches of spec s.3."""
+    """The three sign switches of docs/model.md s.3."""
 
     s_in: int  # unsprung inertia term
     s_g: int  # rear unsprung gravity term
@@ -159,7 +159,7 @@ def _assemble(
     act: ActuatorParams | None,
     signs: VariantSigns,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """E, A0, B01, B02 of spec s.4 (the 6-state passive truck when ``act`` is None)."""
+    """E, A0, B01, B02 of docs/model.md s.4 (the 6-state passive truck when ``act`` is None)."""
     n = 14 if act is not None else 6
     v, g = speed, veh.g
     m = veh.mass
@@ -212,9 +212,9 @@ class TruckModel:
     :param speed: forward speed ``v`` (m/s), at least :data:`MIN_SPEED`.
     :param vehicle: vehicle parameters (default :class:`VehicleParams`, the single-unit truck).
     :param actuator: actuator parameters (default :class:`ActuatorParams`, the ``truck`` preset).
-    :param variant: ``"consistent"`` (default) or ``"published"`` (spec s.3).
+    :param variant: ``"consistent"`` (default) or ``"published"`` (docs/model.md s.3).
 
-    Attributes: ``E, A0, B01, B02`` (spec s.4), ``A, B1, B2`` (continuous time), ``state_names``,
+    Attributes: ``E, A0, B01, B02`` (docs/model.md s.4), ``A, B1, B2`` (continuous time), ``state_names``,
     ``input_names``, ``disturbance_names``, ``output_names``.
 
     >>> m = TruckModel(60 / 3.6)
@@ -302,7 +302,7 @@ class TruckModel:
         return self.B2.shape[1]
 
     def _define_outputs(self) -> dict[str, tuple[np.ndarray, float, np.ndarray]]:
-        """Each output as ``(C row, D1, D2 row)``: ``y = C x + D1 w + D2 u`` (spec s.5)."""
+        """Each output as ``(C row, D1, D2 row)``: ``y = C x + D1 w + D2 u`` (docs/model.md s.5)."""
         n, nu = self.n_states, self.n_inputs
         veh = self.vehicle
         idx = {name: k for k, name in enumerate(self.state_names)}
@@ -435,7 +435,7 @@ class TruckModel:
         return float(a_y / max(R_f, R_r)), axle
 
     def antisymmetric(self) -> TruckModel:
-        """The equivalent 10-state model with one actuator per axle (spec s.6, law 5).
+        """The equivalent 10-state model with one actuator per axle (docs/model.md s.6, law 5).
 
         States ``beta, psi_dot, phi, phi_dot, phi_uf, phi_ur, dP_f, Xv_f, dP_r, Xv_r`` with
         ``dP_f = (dP_fr - dP_fl) / 2`` (rear alike); inputs ``i_f, i_r`` with ``i_fl = -i_f``,
@@ -477,7 +477,7 @@ def static_roll_stiffness(vehicle: VehicleParams) -> np.ndarray:
     """The roll stiffness matrix (N m/rad) of ``(phi, phi_uf, phi_ur)`` standing still, gravity in.
 
     The truck is statically roll-stable (it stands up on its suspension and tyres) exactly when
-    this matrix is positive definite; the linear model's stability (spec s.6, law 4) needs it.
+    this matrix is positive definite; the linear model's stability (docs/model.md s.6, law 4) needs it.
     """
     v = vehicle
     g = v.g
@@ -542,9 +542,15 @@ def summary(speed: float, vehicle: VehicleParams | None = None) -> str:
         f"TruckRoll model at {ms_to_kmh(speed):.1f} km/h ({speed:.3f} m/s), zero valve current"
     ]
     for variant in VARIANTS:
+        passive = TruckModel.passive(speed, vehicle=vehicle, variant=variant)
         model = TruckModel(speed, vehicle=vehicle, variant=variant)
         lines.append("")
-        lines.append(f"variant {variant!r}: {model.n_states} states")
+        lines.append(f"variant {variant!r}, the passive truck (no actuators): "
+                     f"{passive.n_states} states")
+        lines.append("  eigenvalues (1/s), upper half plane and real (the roll mode is the pair):")
+        lines.extend(_mode_table(passive))
+        lines.append("")
+        lines.append(f"variant {variant!r}, with the four actuators: {model.n_states} states")
         lines.append("  eigenvalues (1/s), upper half plane and real:")
         lines.extend(_mode_table(model))
         lines.append(f"  largest real part: {model.eigenvalues()[0].real:+.4f} 1/s")

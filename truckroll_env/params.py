@@ -2,7 +2,7 @@
 
 Every field carries its unit and its source (or the word "assumed") in its dataclass metadata,
 which :func:`describe` prints. The equations that use them live in :mod:`truckroll_env.model`;
-the whole set is tabulated with its sources in ``docs/model.md``, s.7 ("spec" below: that page).
+the whole set is tabulated with its sources in ``docs/model.md``, s.7.
 
 Parameters are frozen and validated at construction: a non-finite value, or a zero or negative
 value of a quantity that must be positive (mass, inertia, stiffness, area, volume, bulk modulus,
@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
-GRAVITY = 9.81  # m/s^2, standard value used throughout the spec
+GRAVITY = 9.81  # m/s^2, standard value used throughout (docs/model.md)
 
 _SPEC = "docs/model.md s.7 (model of Vu Van Dinh et al., 2026)"
 _SUT = f"{_SPEC}, single-unit truck of Gaspar, Szaszi & Bokor (recalled, corroborated)"
@@ -81,7 +81,7 @@ def _check_value(owner: str, name: str, value: Any, rule: str) -> None:
 
 @dataclass(frozen=True)
 class VehicleParams(_Params):
-    """The two-axle yaw-roll truck. Default: the spec's ``single_unit_truck`` preset.
+    """The two-axle yaw-roll truck. Default: the ``single_unit_truck`` preset.
 
     Heights: ``h`` is the sprung CG above the roll axis, ``r`` the roll axis above the ground,
     ``h_uf``/``h_ur`` the axle CGs above the ground. Roll stiffnesses ``k_f``/``k_r`` include the
@@ -126,7 +126,7 @@ class VehicleParams(_Params):
 
     @classmethod
     def single_unit_truck(cls) -> VehicleParams:
-        """The spec's two-axle single-unit truck (the default)."""
+        """The two-axle single-unit truck (the default)."""
         return cls()
 
     @property
@@ -141,7 +141,7 @@ class VehicleParams(_Params):
 
     @property
     def static_axle_loads(self) -> tuple[float, float]:
-        """Static vertical axle loads ``(F_zf, F_zr)`` (N), spec s.5."""
+        """Static vertical axle loads ``(F_zf, F_zr)`` (N), docs/model.md s.5."""
         L = self.wheelbase
         return (
             self.g * (self.m_s * self.l_r / L + self.m_uf),
@@ -156,7 +156,7 @@ class VehicleParams(_Params):
 
     @property
     def understeer_gradient(self) -> float:
-        """Bicycle-model ``K = m (l_r C_r - l_f C_f) / (L^2 mu C_f C_r)`` (s^2/m^2), spec s.6."""
+        """Bicycle-model ``K = m (l_r C_r - l_f C_f) / (L^2 mu C_f C_r)`` (s^2/m^2), docs/model.md s.6."""
         return (
             self.mass
             * (self.l_r * self.C_r - self.l_f * self.C_f)
@@ -166,7 +166,7 @@ class VehicleParams(_Params):
 
 @dataclass(frozen=True)
 class ActuatorParams(_Params):
-    """One ESVH actuator (all four are alike). Default: the spec's ``truck`` preset.
+    """One ESVH actuator (all four are alike). Default: the ``truck`` preset.
 
     ``K_p`` is the valve's flow-pressure coefficient, ``C_tp`` the cylinder leakage; only their sum
     enters the pressure dynamics, and at least one must be positive (leakage is what bleeds the
@@ -194,14 +194,14 @@ class ActuatorParams(_Params):
 
     @classmethod
     def truck(cls) -> ActuatorParams:
-        """The spec's ``truck`` preset (the default): about 63 kN per actuator at ``P_s``."""
+        """The ``truck`` preset (the default): about 63 kN per actuator at ``P_s``."""
         return cls()
 
     @classmethod
     def alleyne_hedrick(cls) -> ActuatorParams:
-        """The spec's literature preset, sized for a car (about 3.5 kN per actuator).
+        """The literature preset, sized for a car (about 3.5 kN per actuator).
 
-        The spec gives ``V_t/(4 beta_e) = 2.215e-14 m^5/N`` and ``K_p + C_tp = 2.215e-14``;
+        docs/model.md s.7 gives ``V_t/(4 beta_e) = 2.215e-14 m^5/N`` and ``K_p + C_tp = 2.215e-14``;
         ``beta_e = 1 GPa`` and putting the whole sum into ``C_tp`` are assumed splits that leave
         the model unchanged.
         """
@@ -233,8 +233,19 @@ class ActuatorParams(_Params):
         return self.A_p * self.P_s
 
 
-def describe(params: _Params) -> str:
-    """A table of a parameter set: name, value, unit, source."""
+def describe(params: _Params | None = None) -> str:
+    """A table of a parameter set: name, value, unit, source.
+
+    :param params: a :class:`VehicleParams` or :class:`ActuatorParams`; ``None`` (the default):
+        both default sets, the truck and its actuators, one table after the other.
+
+    >>> print(describe().splitlines()[1])
+    m_s             12487  kg             docs/model.md s.7 (model of Vu Van Dinh et al., 2026), single-unit truck of Gaspar, Szaszi & Bokor (recalled, corroborated)
+    """
+    if params is None:
+        return "\n\n".join(describe(p) for p in (VehicleParams(), ActuatorParams()))
+    if not isinstance(params, _Params):
+        raise ValueError(f"params must be a VehicleParams or an ActuatorParams, got {params!r}")
     rows = [
         f"{f.name:8s} {getattr(params, f.name):>12.6g}  {f.metadata['unit']:14s} "
         f"{f.metadata['source']}"

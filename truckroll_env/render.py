@@ -5,7 +5,7 @@ normalised load transfers and the steering angle. It is a pure function of its i
 inputs, same pixels) and takes a few milliseconds per 640 x 400 frame
 (``python benchmarks/bench_render.py``).
 
-Sign conventions (those of ``docs/model.md`` s.1-2; "spec" below: that page):
+Sign conventions (those of ``docs/model.md`` s.1-2):
 
 - The view is from behind the truck, so the truck's right side is on the viewer's right.
 - Positive roll ``phi`` is outward roll in a LEFT turn and loads the RIGHT tyres: positive ``phi``
@@ -15,7 +15,7 @@ Sign conventions (those of ``docs/model.md`` s.1-2; "spec" below: that page):
 - Positive steering ``delta_f`` steers left: the gauge needle swings to the left ("L").
 - Positive load transfer ``R`` loads the right tyres: its bar grows to the right; the left wheel
   lifts off at ``R = +1``.
-- Actuator force ``F_j = A_p dP_j`` (spec s.2) is positive in TENSION (pull). The spec's roll
+- Actuator force ``F_j = A_p dP_j`` (docs/model.md s.2) is positive in TENSION (pull). The model's roll
   moment ``M_f = l_act A_p (dP_fr - dP_fl)`` raises ``phi`` (body right side down), so a positive
   ``dP_fr`` pulls the body's right side down onto the axle and a positive ``dP_fl`` pulls its left
   side down: positive force pulls body and axle together on both sides. Pull is drawn red with the
@@ -60,16 +60,16 @@ ROLL_EXAGGERATION = 3.0
 
 # Geometry of the drawing, m (rear view; x to the viewer's right, y up, origin at the ground
 # contact centre).
-HALF_TRACK = 0.93  # wheel centre to truck centre (spec's l_w)
+HALF_TRACK = 0.93  # wheel centre to truck centre (docs/model.md's l_w)
 TYRE_WIDTH = 0.40  # a dual-tyre pair
 TYRE_DIAMETER = 1.0
-AXLE_HEIGHT = 0.53  # axle centre above ground (spec's h_uf, h_ur)
+AXLE_HEIGHT = 0.53  # axle centre above ground (docs/model.md's h_uf, h_ur)
 AXLE_BEAM_HALF_HEIGHT = 0.08
-ROLL_CENTRE_HEIGHT = 0.83  # spec's r
+ROLL_CENTRE_HEIGHT = 0.83  # docs/model.md's r
 BODY_WIDTH = 2.4
 BODY_HEIGHT = 2.5
 BODY_BOTTOM = 1.15  # body floor above ground (upright)
-ACTUATOR_HALF_SPACING = 0.5  # spec's l_act
+ACTUATOR_HALF_SPACING = 0.5  # docs/model.md's l_act
 FRONT_ARROW_INSET = 0.17
 ARROW_MAX_HALF_LENGTH = 0.42  # half length of an arrow at |F| = force_max
 ARROW_HALF_WIDTH = 0.035

@@ -19,16 +19,20 @@ from typing import Any
 
 import numpy as np
 
-from truckroll_env.manoeuvres import (
+from truckroll_env.manoeuvres import (  # noqa: F401  (the episode's timing, re-exported)
+    DEFAULT_DT,
     DIRECTIONS,
+    EPISODE_SECONDS,
     LATEST_END_TIME,
     MANOEUVRES,
     MAX_ONSET,
     ONSET,
     SHAPES,
     Manoeuvre,
+    SETTLE_SECONDS,
     check_manoeuvre,
     draw_manoeuvre,
+    episode_steps,
     make_manoeuvre,
 )
 from truckroll_env.model import (
@@ -43,14 +47,7 @@ from truckroll_env.params import ActuatorParams, VehicleParams
 from truckroll_env.reward import RewardWeights
 from truckroll_env.units import DEG, KMH
 
-DEFAULT_DT = 0.02  # s, control period
 DT_RANGE = (1e-3, 0.1)  # s: finer is pointless for a 50 Hz valve and costly; coarser misses it
-#: s, after the latest end of any manoeuvre: measured, |R| is back under 5 % of its peak within
-#: 1.54 s of the steering's end (a step steer at 100 km/h, zero current)
-SETTLE_SECONDS = 2.0
-#: s, the episode length: every manoeuvre completes and settles inside it (the registered
-#: TimeLimit and every consumer's horizon are derived from it)
-EPISODE_SECONDS = LATEST_END_TIME + SETTLE_SECONDS
 SPEED_RANGE_KMH = (60.0, 100.0)  # drawn per episode
 #: speeds the linear model means for a heavy truck: above walking pace, below any top speed
 SPEED_LIMITS_KMH = (10.0, 150.0)
@@ -302,11 +299,6 @@ class EnvConfig:
     @property
     def n_actions(self) -> int:
         return 4 if self.action_mode == "independent" else 2
-
-
-def episode_steps(dt: float = DEFAULT_DT) -> int:
-    """Steps of an :data:`EPISODE_SECONDS` episode at control period ``dt`` (s)."""
-    return int(math.ceil(EPISODE_SECONDS / dt - 1e-9))
 
 
 def config_from_kwargs(**kwargs: Any) -> EnvConfig:

@@ -1,4 +1,4 @@
-"""The seed paper's analyses (seed 000, sections 4.1-4.2), as commands and functions.
+"""The seed paper's analyses (Vu Van Dinh et al. 2026, sections 4.1-4.2), as commands and functions.
 
 * :mod:`agents.analysis.frequency`: responses from the steering angle to each actuator's
   force, load flow, spool travel and current, and to roll, load transfer and lateral acceleration,

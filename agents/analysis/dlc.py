@@ -253,7 +253,7 @@ def summary(runs: dict[str, DLCRun], amplitude_deg: float) -> str:
         worst = max(r.left_right_residual() for r in env_runs)
         lines.append(
             f"left/right: largest max_t|F_l + F_r| / max_t|F| over the env runs: {worst:.2e} "
-            "(an identity of the model, spec s.6 law 5: it validates nothing)"
+            "(an identity of the model: docs/model.md, section 'Left and right: an identity, not a validation'; it validates nothing)"
         )
     for r in env_runs:
         if r.travel_violations or r.relief_steps:

@@ -318,7 +318,7 @@ def summary(results: dict[str, list[FrequencyResult]]) -> str:
     stable = all(r.max_real_pole < 0 for rs in results.values() for r in rs)
     lines.append(
         f"left/right: largest |F_l + F_r| / |F| over the grid, all speeds and cases: {worst:.2e} "
-        "(F_act,l = -F_act,r is an identity of the model, spec s.6 law 5: it validates nothing)"
+        "(F_act,l = -F_act,r is an identity of the model: docs/model.md, section 'Left and right: an identity, not a validation'; it validates nothing)"
     )
     lines.append(
         "all loops stable (continuous poles in the left half plane)" if stable else

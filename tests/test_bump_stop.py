@@ -44,10 +44,10 @@ def test_the_stop_force_is_zero_at_the_limit_and_its_spring_beyond(contact) -> N
 
 
 def test_the_body_cannot_lean_past_the_stop() -> None:
-    """Full current presses the body to one side: without stops the suspension rolls 22 deg;
-    with them it stays within 0.75 deg of the 6 deg limit (measured 0.52 deg: 0.18 deg static
-    press, the rest the step, 20 ms at most, before a contact is felt), and the stop then rolls
-    the axles: a wheel lifts."""
+    """Full current presses the body to one side: without stops the suspension rolls 9.4 deg
+    (the actuators' force held at ``A_p P_s`` by the relief valves against the suspension);
+    with them it stays within 0.75 deg of the 6 deg limit (measured 0.18 deg: the static press
+    of the actuators' moment on the stop), and the stop then rolls the axles: a wheel lifts."""
     peaks = {}
     for label, vehicle in (("stop", VehicleParams()), ("none", NO_STOP)):
         env = gym.make("TruckRoll-v0", vehicle=vehicle)
@@ -65,7 +65,7 @@ def test_the_body_cannot_lean_past_the_stop() -> None:
     smax = VehicleParams().susp_roll_max
     peak, lifted, touched = peaks["stop"]
     assert touched and smax < peak < smax + 0.75 * DEG and lifted
-    assert peaks["none"][0] > 3 * smax  # the linear suspension alone holds nothing
+    assert peaks["none"][0] > 1.5 * smax  # the linear suspension alone does not hold the body
 
 
 def test_batched_and_single_envs_meet_the_stop_alike() -> None:

@@ -143,8 +143,10 @@ def test_reward_is_one_minus_the_clipped_cost_of_its_terms() -> None:
         )
         assert info["reward_cost"] == pytest.approx(cost, rel=1e-12, abs=1e-15)
         assert info["reward_cost"] == pytest.approx(sum(info[t] for t in COST_TERMS), rel=1e-12)
-        # the constraint cost: one unit per step on a stop, one for the lift-off step
-        assert info["cost"] == float(info["travel_violation"]) + float(info["lift_off"])
+        # the constraint cost: one unit per step on a stop, one for the lift-off step, one per
+        # step with a relief valve open
+        assert info["cost"] == (float(info["travel_violation"]) + float(info["lift_off"])
+                                + float(info["relief_active"]))  # fmt: skip
         expected = 0.0 if info["lift_off"] else 1 - min(cost, 1)  # lift-off earns nothing
         assert reward == pytest.approx(expected, rel=1e-12)
         np.testing.assert_allclose(info["currents"] / act.i_max, np.clip(action, -1, 1), rtol=1e-6)
@@ -401,8 +403,8 @@ def test_bad_arguments_raise(kwargs: dict, match: str) -> None:
 def test_published_variant_is_available_and_unstable_at_zero_current() -> None:
     env = gym.make("TruckRoll-v0", variant="published")
     pub = run_episode(env, zero_policy(), options=DLC_80)
-    # diverges within 0.1 s of the steering onset at t = 1 s (step 50)
-    assert pub["terminated"] and len(pub["rewards"]) < 55
+    # diverges within 0.3 s of the steering onset at t = 1 s (step 50; measured: step 65)
+    assert pub["terminated"] and len(pub["rewards"]) < 70
     assert np.all(np.isfinite(pub["obs"]))
     # its manoeuvres are calibrated on the consistent model: the same amplitude as there
     consistent = gym.make("TruckRoll-v0")
@@ -472,20 +474,22 @@ def test_the_env_package_imports_no_controller() -> None:
 
 def test_constraint_cost_counts_stop_contact_and_lift_off_apart_from_the_reward() -> None:
     """info["cost"] is the per-step constraint cost of safety-gymnasium's convention: weighted
-    bump-stop contact and lift-off; the reward's own cost is info["reward_cost"]."""
-    weights = RewardWeights(stop_contact_cost=0.5, lift_off_cost=3.0)
+    bump-stop contact, lift-off and relief-valve opening; the reward's own cost is
+    info["reward_cost"]."""
+    weights = RewardWeights(stop_contact_cost=0.5, lift_off_cost=3.0, relief_cost=0.25)
     env = gym.make("TruckRoll-v0", reward_weights=weights, action_mode="antisymmetric")
     env.reset(seed=0, options=DLC_80)
-    costs, contact, lifted = [], 0, False
+    costs, contact, relief, lifted = [], 0, 0, False
     for _ in range(400):  # full current presses the body onto its stops, then lifts a wheel
         _, _, terminated, _, info = env.step(np.ones(2, np.float32))
         costs.append(info["cost"])
         contact += int(info["travel_violation"])
+        relief += int(info["relief_active"])
         if terminated:
             lifted = info["lift_off"]
             break
-    assert lifted and contact > 0
-    assert sum(costs) == pytest.approx(0.5 * contact + 3.0, rel=1e-12)
+    assert lifted and contact > 0 and relief > 0
+    assert sum(costs) == pytest.approx(0.5 * contact + 3.0 + 0.25 * relief, rel=1e-12)
     from truckroll_env.vector import TruckRollVectorEnv
 
     venv = TruckRollVectorEnv(2, reward_weights=weights)

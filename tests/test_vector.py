@@ -38,10 +38,15 @@ def single_env_rollout(seed: int, actions: np.ndarray, **kwargs) -> tuple[np.nda
 
 
 @pytest.mark.parametrize(
-    ("observation", "preview"), [("state", 0.0), ("sensors", 0.0), ("state", 0.6)]
-)
-def test_batched_env_steps_exactly_as_n_single_envs(observation: str, preview: float) -> None:
-    kwargs = {"observation": observation, "randomize": True, "steering_preview": preview}
+    ("observation", "preview", "valve_flow"),
+    [("state", 0.0, "linear"), ("sensors", 0.0, "linear"), ("state", 0.6, "linear"),
+     ("state", 0.0, "orifice")],
+)  # fmt: skip
+def test_batched_env_steps_exactly_as_n_single_envs(
+    observation: str, preview: float, valve_flow: str
+) -> None:
+    kwargs = {"observation": observation, "randomize": True, "steering_preview": preview,
+              "valve_flow": valve_flow}  # fmt: skip
     venv = gym.make_vec("TruckRoll-v0", num_envs=N, vectorization_mode="vector_entry_point",
                         max_episode_steps=STEPS, **kwargs)  # fmt: skip
     assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
@@ -119,11 +124,11 @@ def test_next_step_restart_carries_no_stale_step_info() -> None:
 
 
 def test_time_limit_truncates_on_a_lift_off_step_as_timelimit_does() -> None:
-    single = gym.make("TruckRoll-v0", action_mode="antisymmetric", max_episode_steps=21)
-    venv = TruckRollVectorEnv(num_envs=1, max_episode_steps=21, action_mode="antisymmetric")
+    single = gym.make("TruckRoll-v0", action_mode="antisymmetric", max_episode_steps=25)
+    venv = TruckRollVectorEnv(num_envs=1, max_episode_steps=25, action_mode="antisymmetric")
     single.reset(seed=0, options=DLC)
     venv.reset(seed=0, options=DLC)
-    for _ in range(21):  # full current presses the body onto its stops: a wheel lifts on step 21
+    for _ in range(25):  # full current presses the body onto its stops: a wheel lifts on step 25
         _, _, s_term, s_trunc, _ = single.step(np.ones(2, np.float32))
         _, _, v_term, v_trunc, _ = venv.step(np.ones((1, 2), np.float32))
         assert (s_term, s_trunc) == (bool(v_term[0]), bool(v_trunc[0]))

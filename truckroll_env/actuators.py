@@ -97,3 +97,43 @@ class ESVHActuators:
             out[f"QL_{j}"] = row({f"Xv_{j}": act.K_x, f"dP_{j}": -act.K_p})
             out[f"i_{j}"] = row({}, d2=np.eye(n_inputs)[k])
         return out
+
+
+# ---- the valve's flow law ------------------------------------------------------------------------
+
+#: the servo-valve flow laws: ``"linear"``, the seed paper's linearisation at the null (the default,
+#: exact where ``|dP| << P_s``), and ``"orifice"``, the critical-centre valve's orifice law it
+#: linearises (Merritt, "Hydraulic Control Systems", 1967, ch. 5)
+VALVE_FLOWS: tuple[str, ...] = ("linear", "orifice")
+
+#: the orifice law's square-root argument is kept at least this (-): its slope is infinite at zero
+#: (the load pressure at the supply pressure), which a gradient through the step cannot carry
+ORIFICE_FLOOR = 1e-12
+
+
+def check_valve_flow(valve_flow: Any) -> str:
+    """A name of :data:`VALVE_FLOWS`, else a ``ValueError`` naming the value."""
+    if valve_flow not in VALVE_FLOWS:
+        raise ValueError(f"unknown valve_flow {valve_flow!r}; valid: {', '.join(VALVE_FLOWS)}")
+    return str(valve_flow)
+
+
+def orifice_flow_excess(xp: Any, spool: Any, pressure: Any, params: ActuatorParams) -> Any:
+    """The orifice law's load flow minus the linear law's, per actuator (m^3/s).
+
+    The orifice law of a critical-centre servo-valve (Merritt 1967) is
+    ``Q_L = K_x Xv sqrt(1 - sign(Xv) dP / P_s) - K_p dP``: a spool opened towards a chamber
+    whose load pressure nears the supply pressure passes less and less flow (none at
+    ``dP = P_s``), one opened against it more (up to ``sqrt 2`` times). Its linearisation at the
+    null (``Xv = dP = 0``) is the linear law ``K_x Xv - K_p dP``, with the same null gains; this
+    function returns the difference, ``K_x Xv (sqrt(1 - sign(Xv) dP / P_s) - 1)``, which the
+    pressure equation takes as an extra inflow.
+
+    :param xp: the array namespace (``numpy`` or ``torch``): the law is written once for both.
+    :param spool: spool travels ``Xv`` (m), any shape.
+    :param pressure: load pressures ``dP`` (Pa), the same shape.
+    :param params: the actuator parameters (``K_x``, ``P_s``).
+    """
+    argument = 1.0 - xp.sign(spool) * pressure / params.P_s
+    factor = xp.sqrt(xp.where(argument > ORIFICE_FLOOR, argument, ORIFICE_FLOOR + 0.0 * argument))
+    return params.K_x * spool * (factor - 1.0)

@@ -27,6 +27,17 @@ from typing import Any
 
 import numpy as np
 
+from truckroll_env.actuators import orifice_flow_excess
+from truckroll_env.hydraulics import (
+    EVENT_LEVELS,
+    N_V,
+    V_CURRENT,
+    V_DELTA,
+    V_ONE,
+    ModeTables,
+    advance,
+    held_at_start,
+)
 from truckroll_env.model import (
     ACTUATORS,
     AXLE_MAP,
@@ -41,6 +52,7 @@ from truckroll_env.simulation import (
     OBS_BOUND,
     PLANT_OUTPUTS,
     SENSOR_OBS_NAMES,
+    build_plant,
     EnvConfig,
     Episode,
     Plant,
@@ -61,6 +73,10 @@ R_F, R_R, SUSP_F, SUSP_R, PHI, A_Y = range(OUT_OUTPUTS, OUT_OUTPUTS + len(PLANT_
 OUT_FORCES = slice(OUT_OUTPUTS + 6, OUT_OUTPUTS + 10)
 OUT_FLOWS = slice(OUT_OUTPUTS + 10, OUT_OUTPUTS + 14)
 N_OUT = OUT_OUTPUTS + 14
+#: past the outputs, a step product holds the four pressures at each interior sub-step instant of
+#: the shut-valve step (``k dt / K``, k = 1 .. K - 1): where none of them, nor the step's end,
+#: passes the relief setting, no relief valve opens in the step (:mod:`truckroll_env.hydraulics`)
+OUT_SAMPLES = N_OUT
 OUT_NAMES: tuple[str, ...] = (
     *STATE_NAMES,
     *PLANT_OUTPUTS,
@@ -125,72 +141,92 @@ def output_rows(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _fused(
     config: EnvConfig,
-    Ad: np.ndarray,
-    Bd1: np.ndarray,
-    Bd2: np.ndarray,
-    bd0: np.ndarray,
-    rows: tuple[np.ndarray, np.ndarray, np.ndarray],
-    d0: np.ndarray,
+    model: Any,
+    offset: np.ndarray | None,
+    dt: float,
 ) -> np.ndarray:
-    """The step matrix of ``x_next = Ad x + Bd1 delta + Bd2 i + bd0`` and the rows
-    ``C x_next + D1 delta_next + D2 i + d0``, in the columns of a truck's row ``z``."""
+    """The step matrix of one contact mode, in the columns of a truck's row ``z``: ``z @ M`` is
+    the next state (exact zero-order hold of ``x' = A x + B1 delta + B2 i + offset``), the
+    outputs ``C x_next + D1 delta_next + D2 i (+ the offset's a_y)`` and the pressures at the
+    step's interior sub-step instants (:data:`OUT_SAMPLES`), all with the relief valves shut."""
     G = action_expansion(config)  # currents = G a
-    H = np.zeros((N_STATES, Z_ACTION + config.n_actions))  # x_next = H z
-    H[:, :N_STATES] = Ad
-    H[:, Z_DELTA_NOW] = Bd1
-    H[:, Z_ONE] = bd0
-    H[:, Z_ACTION:] = Bd2 @ G
-    C, D1, D2 = rows
+    c = offset
+    K = config.valve_substeps
+    blocks = []
+    inputs = np.column_stack([model.B1, model.B2] if offset is None else [model.B1, model.B2, c])
+    for k in range(1, K + 1):  # the state after k dt / K; the last is the step's end
+        Ad, Bd = zoh(model.A, inputs, dt * k / K)
+        H = np.zeros((N_STATES, Z_ACTION + config.n_actions))  # x(t_k) = H z
+        H[:, :N_STATES] = Ad
+        H[:, Z_DELTA_NOW] = Bd[:, 0]
+        H[:, Z_ONE] = 0.0 if offset is None else Bd[:, 5]
+        H[:, Z_ACTION:] = Bd[:, 1:5] @ G
+        blocks.append(H)
+    H = blocks[-1]
+    C, D1, D2 = _output_rows(model)
     Y = C @ H
     Y[:, Z_DELTA_NEXT] += D1
-    Y[:, Z_ONE] += d0
     Y[:, Z_ACTION:] += D2 @ G
-    M = np.ascontiguousarray(np.vstack([H, Y]).T)
+    if offset is not None:  # a_y = v (beta' + psi_dot): beta' carries the offset's first entry
+        Y[A_Y - OUT_OUTPUTS, Z_ONE] += model.speed * offset[STATE_NAMES.index("beta")]
+    samples = [b[PRESSURE_INDEX] for b in blocks[:-1]]
+    M = np.ascontiguousarray(np.vstack([H, Y, *samples]).T)
     M.setflags(write=False)
     return M
 
 
-def step_matrix(plant: Plant, config: EnvConfig) -> np.ndarray:
-    """``(len(Z_LAYOUT) + n_actions, N_OUT)``: ``z @ M`` is the next state and the outputs, with
-    both axles off their bump stops. Cached on the plant per action layout."""
-    key = ("step", config.n_actions, config.actuator.i_max)
+def _contact_model(plant: Plant, contact: tuple[int, int]) -> tuple[Any, np.ndarray | None]:
+    """The truck in a contact mode and its offset (``None``: both axles off their stops)."""
+    if contact == (0, 0):
+        return plant.model, None
+    key = ("contact model", contact)
     cached = plant.step_cache.get(key)
     if cached is None:
-        zero = np.zeros(N_STATES)
-        cached = plant.step_cache[key] = _fused(
-            config,
-            plant.Ad,
-            plant.Bd1,
-            plant.Bd2,
-            zero,
-            output_rows(plant),
-            np.zeros(N_OUT - N_STATES),
-        )
+        cached = plant.step_cache[key] = plant.model.bump_stop_contact(*contact)
     return cached
 
 
-def contact_step(
-    plant: Plant, config: EnvConfig, contact: tuple[int, int]
-) -> tuple[np.ndarray, np.ndarray]:
-    """The step matrix with the axles on their bump stops (``contact`` per axle: 0, +1 or -1),
-    and how its rows past the state move with the pressures (for the relief clip).
+def step_matrix(plant: Plant, config: EnvConfig, contact: tuple[int, int] = (0, 0)) -> np.ndarray:
+    """``(len(Z_LAYOUT) + n_actions, N_OUT + 4 (K - 1))``: ``z @ M`` is the next state, the
+    outputs and the interior pressure samples, with the axles in ``contact`` (0, +1 or -1 per
+    axle: off or on their bump stops) and the relief valves shut. Cached on the plant.
 
     The truck is piecewise linear: each contact mode is the exact zero-order hold of its own
-    affine model (:meth:`truckroll_env.model.TruckModel.bump_stop_contact`), built on the first
-    contact and cached on the plant.
+    affine model (:meth:`truckroll_env.model.TruckModel.bump_stop_contact`), built on first use.
     """
-    key = ("contact", contact, config.n_actions, config.actuator.i_max)
+    key = ("step", contact, config.n_actions, config.actuator.i_max, config.valve_substeps)
     cached = plant.step_cache.get(key)
     if cached is None:
-        model, offset = plant.model.bump_stop_contact(*contact)
-        Ad, Bd = zoh(model.A, np.column_stack([model.B1, model.B2, offset]), plant.dt)
-        rows = _output_rows(model)
-        # a_y = v (beta' + psi_dot): beta' carries the offset's first entry
-        d0 = np.zeros(N_OUT - N_STATES)
-        d0[A_Y - OUT_OUTPUTS] = model.speed * offset[STATE_NAMES.index("beta")]
-        M = _fused(config, Ad, Bd[:, 0], Bd[:, 1:5], Bd[:, 5], rows, d0)
-        cached = plant.step_cache[key] = (M, rows[0][:, PRESSURE_INDEX])
+        model, offset = _contact_model(plant, contact)
+        cached = plant.step_cache[key] = _fused(config, model, offset, plant.dt)
     return cached
+
+
+def output_map(plant: Plant, config: EnvConfig, contact: tuple[int, int]) -> np.ndarray:
+    """``(N_STATES + 2 + n_actions, N_OUT - OUT_OUTPUTS)``: the outputs from the step's end,
+    ``[x_next, delta_next, 1, a] @ W`` (for a step that did not end as one product). Cached."""
+    key = ("outputs", contact, config.n_actions, config.actuator.i_max)
+    cached = plant.step_cache.get(key)
+    if cached is None:
+        model, offset = _contact_model(plant, contact)
+        C, D1, D2 = _output_rows(model)
+        W = np.zeros((N_STATES + 2 + config.n_actions, C.shape[0]))
+        W[:N_STATES] = C.T
+        W[N_STATES] = D1
+        if offset is not None:
+            W[N_STATES + 1, A_Y - OUT_OUTPUTS] = model.speed * offset[STATE_NAMES.index("beta")]
+        W[N_STATES + 2 :] = (D2 @ action_expansion(config)).T
+        W.setflags(write=False)
+        cached = plant.step_cache[key] = W
+    return cached
+
+
+def _mode_builder(key: tuple[tuple[Any, ...], tuple[int, int]]) -> tuple[Any, Any, float]:
+    """A mode's truck, contact offset and control period, from its (plant key, contact)."""
+    plant_key, contact = key
+    plant = build_plant(*plant_key)
+    model, offset = _contact_model(plant, contact)
+    return model, offset, plant.dt
 
 
 class TruckBatch:
@@ -229,7 +265,9 @@ class TruckBatch:
         self._expansion = action_expansion(config)
         self._act = config.actuator
         self._plants: list[Plant | None] = [None] * N
-        self._relief_gains = np.zeros((N, N_OUT - OUT_OUTPUTS, len(PRESSURE_INDEX)))
+        self._orifice = config.valve_flow == "orifice"
+        #: the relief and contact modes' sub-step transitions, shared by all trucks
+        self.modes = ModeTables(config.valve_substeps, EVENT_LEVELS, _mode_builder)
         self._slot = np.zeros(N, dtype=np.intp)  # each truck's plant, as an index into _matrices
         self._slot_of: dict[int, int] = {}
         self._matrices: list[np.ndarray] = []
@@ -314,8 +352,6 @@ class TruckBatch:
             self._slot[i] = s
             if len(self._matrices) > 2 * self.num_envs + 8:
                 self._prune()
-            # how the rows after the state move with the pressures: for the relief clip
-            self._relief_gains[i] = output_rows(episode.plant)[0][:, PRESSURE_INDEX]
         steps = episode.steering.size
         if self._steering.shape[1] != steps:
             self._resize_tables(steps)
@@ -375,7 +411,7 @@ class TruckBatch:
         else:
             if out is None:
                 out = self._outputs_now(idx)
-            raw = np.concatenate([out, z[:, Z_DELTA_NEXT : Z_SPEED + 1]], axis=1)[
+            raw = np.concatenate([out[:, :N_OUT], z[:, Z_DELTA_NEXT : Z_SPEED + 1]], axis=1)[
                 :, self._sensor_index
             ]
         if cfg.n_preview:
@@ -452,14 +488,25 @@ class TruckBatch:
         self._slot[:] = np.array([keep[int(s)] for s in self._slot.tolist()], dtype=np.intp)
 
     def _product(self) -> np.ndarray:
-        """``(N, N_OUT)``: every truck's row times its plant's step matrix."""
+        """``(N, N_OUT + samples)``: every truck's row times its plant's step matrix."""
         if self._groups_dirty:
             self._regroup()
         stack, pad, position, _ = self._group
         if pad is None:
             return self.z @ stack
-        grouped = np.matmul(self._zbuf[pad], stack)  # (plants, width, N_OUT)
-        return np.take(grouped.reshape(-1, N_OUT), position, axis=0)
+        grouped = np.matmul(self._zbuf[pad], stack)  # (plants, width, columns)
+        return np.take(grouped.reshape(-1, stack.shape[2]), position, axis=0)
+
+    def _load(self, actions: np.ndarray) -> None:
+        """Put the step's actions and steering (held now, seen next, its rate) in the rows ``z``."""
+        z, k = self.z, self.step_count
+        if int(k.max()) + self._lookahead >= self._steering.shape[1]:
+            self._extend_tables()
+        rows = self._rows
+        z[:, Z_ACTION:] = actions
+        z[:, Z_DELTA_NOW] = self._steering[rows, k]
+        z[:, Z_DELTA_NEXT] = self._steering[rows, k + 1]
+        z[:, Z_RATE_NEXT] = self._steering_rate[rows, k + 1]
 
     def step(self, actions: np.ndarray, observe: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Step every truck with its (already validated and clipped) normalised action.
@@ -471,31 +518,25 @@ class TruckBatch:
             :data:`STEP_INFO_KEYS` entry ``(N,)`` and :data:`STEP_INFO_VECTORS` entry ``(N, 4)``.
         """
         z, k = self.z, self.step_count
-        if int(k.max()) + self._lookahead >= self._steering.shape[1]:
-            self._extend_tables()
-        rows = self._rows
-        z[:, Z_ACTION:] = actions
-        z[:, Z_DELTA_NOW] = self._steering[rows, k]
-        z[:, Z_DELTA_NEXT] = self._steering[rows, k + 1]
-        z[:, Z_RATE_NEXT] = self._steering_rate[rows, k + 1]
+        self._load(actions)
         out = self._product()
-        gains = self._relief_gains
         susp = z[:, _PHI, None] - z[:, _PHI_U]  # at the step's start: the contact of each axle
         contact = (susp > self._smax).astype(np.int64) - (susp < -self._smax)
         touching = np.flatnonzero(contact.any(axis=1))
-        if touching.size:  # on a bump stop: that truck's step is its contact mode's
-            gains = gains.copy()
-            for i in touching.tolist():
-                plant = self._plants[i]
-                assert plant is not None
-                M, gains[i] = contact_step(
-                    plant, self.config, (int(contact[i, 0]), int(contact[i, 1]))
-                )
-                out[i] = z[i] @ M
-        act = self._act
-        relieved = (np.abs(out[:, PRESSURE_INDEX]) > act.P_s).any(axis=1)
-        if relieved.any():
-            self._relieve(out, relieved, gains)
+        for i in touching.tolist():  # on a bump stop: that truck's step is its contact mode's
+            out[i] = z[i] @ self._contact_matrix(i, (int(contact[i, 0]), int(contact[i, 1])))
+        relieved = np.zeros(self.num_envs, dtype=bool)
+        if self._orifice:
+            valve = self._rows
+        else:  # a relief valve can act only where a pressure is at the setting or passes it
+            P_s = self._P_s
+            valve = np.flatnonzero(
+                (np.abs(z[:, PRESSURE_INDEX]) >= P_s).any(axis=1)
+                | (np.abs(out[:, PRESSURE_INDEX]) > P_s).any(axis=1)
+                | (np.abs(out[:, OUT_SAMPLES:]) > P_s).any(axis=1)
+            )
+        if valve.size:
+            relieved[valve] = self._step_valves(valve, out, contact)
         z[:, :N_STATES] = out[:, :N_STATES]
         k += 1
         peak = np.maximum(self.peak_R, np.maximum(np.abs(out[:, R_F]), np.abs(out[:, R_R])))
@@ -503,6 +544,7 @@ class TruckBatch:
             out[:, R_F], out[:, R_R], out[:, SUSP_F], out[:, SUSP_R],
             np.einsum("ij,ij->i", actions, actions) / self.n_actions, self._weights, self._smax,
             (peak - self.peak_R) * self._peak_reward,  # an array either way: info is per truck
+            relieved,
         )  # fmt: skip
         self.peak_R = peak
         result: dict[str, np.ndarray] = {
@@ -532,28 +574,51 @@ class TruckBatch:
             obs[idx] = self.observe(idx, out=out[idx])
         return obs
 
-    def _relieve(self, out: np.ndarray, relieved: np.ndarray, gains: np.ndarray) -> None:
-        """The relief valves: ``|dP| <= P_s``, and the outputs of the clipped pressures.
+    def _contact_matrix(self, i: int, contact: tuple[int, int]) -> np.ndarray:
+        plant = self._plants[i]
+        assert plant is not None
+        return step_matrix(plant, self.config, contact)
 
-        :param out: the product rows of the trucks ``relieved`` marks (all N, or the one truck).
-        :param gains: ``(len(out), rows, 4)``: how each truck's rows past the state move with
-            its pressures (its contact mode's).
-        """
-        P_s = self._act.P_s
-        if out.shape[0] > 1 and 4 * int(relieved.sum()) > out.shape[0]:
-            # most trucks relieve (full currents): the whole array, no gathers
-            p = out[:, PRESSURE_INDEX]
-            clipped = np.minimum(np.maximum(p, -P_s), P_s)
-            out[:, PRESSURE_INDEX] = clipped
-            out[:, OUT_OUTPUTS:] += np.einsum("nij,nj->ni", gains, clipped - p)
-            return
-        idx = np.flatnonzero(relieved)
-        p = out[idx][:, PRESSURE_INDEX]
-        clipped = np.minimum(np.maximum(p, -P_s), P_s)
+    def _step_valves(self, idx: np.ndarray, out: np.ndarray, contact: np.ndarray) -> np.ndarray:
+        """Redo the step of the trucks ``idx`` with their relief valves acting within it (and
+        the orifice law, if it is the env's): their rows of ``out`` (the product's) are replaced
+        by the state at the step's end and its outputs. Returns, per truck of ``idx``, whether a
+        relief valve was open at some instant of the step (:func:`truckroll_env.hydraulics.advance`)."""
+        z = self.z[idx]
+        x0 = z[:, :N_STATES]
+        v = np.zeros((idx.size, N_V))
+        v[:, V_DELTA] = z[:, Z_DELTA_NOW]
+        v[:, V_CURRENT] = z[:, Z_ACTION:] @ self._expansion.T
+        v[:, V_ONE] = 1.0
+        keys = [(self._plants[i].key, (int(contact[i, 0]), int(contact[i, 1])))  # type: ignore[union-attr]
+                for i in idx.tolist()]  # fmt: skip
+        shut = np.zeros((idx.size, len(PRESSURE_INDEX)))
+        free = self.modes.lookup(keys, shut)
+        D = self.modes.stacked(np)[1][free]
+        held = held_at_start(np, x0, v, D, self._P_s)
+        excess = self._flow_excess if self._orifice else None
+        x1, _, relieved = advance(np, x0, v, held, lambda h: self.modes.lookup(keys, h),
+                                  self.modes, self._P_s, excess)  # fmt: skip
         rows = out[idx]
-        rows[:, PRESSURE_INDEX] = clipped
-        rows[:, OUT_OUTPUTS:] += np.einsum("nij,nj->ni", gains[idx], clipped - p)
+        rows[:, :N_STATES] = x1
+        tail = np.empty((idx.size, N_STATES + 2 + self.n_actions))
+        tail[:, :N_STATES] = x1
+        tail[:, N_STATES] = z[:, Z_DELTA_NEXT]
+        tail[:, N_STATES + 1] = 1.0
+        tail[:, N_STATES + 2 :] = z[:, Z_ACTION:]
+        for j, i in enumerate(idx.tolist()):
+            plant = self._plants[i]
+            assert plant is not None
+            W = output_map(plant, self.config, keys[j][1])
+            rows[j, OUT_OUTPUTS:N_OUT] = tail[j] @ W
+        if self._orifice:  # the load flows of the orifice law
+            rows[:, OUT_FLOWS] += self._flow_excess(x1)
         out[idx] = rows
+        return relieved
+
+    def _flow_excess(self, x: Any) -> Any:
+        """The orifice law's inflow beyond the linear law's, per actuator (m^3/s)."""
+        return orifice_flow_excess(np, x[:, SPOOL_INDEX], x[:, PRESSURE_INDEX], self._act)
 
     def step_one(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, dict[str, Any]]:
         """The single truck's step (N = 1): the same step as :meth:`step` on Python floats.
@@ -576,25 +641,21 @@ class TruckBatch:
             self._regroup()
         s_f, s_r = self._susp_one  # at the step's start
         smax = self._smax
-        if -smax <= s_f <= smax and -smax <= s_r <= smax:
-            out = z @ self._group[0]
-            gains = self._relief_gains
-        else:  # on a bump stop: the step of its contact mode
-            plant = self._plants[0]
-            assert plant is not None
-            contact = (int(s_f > smax) - int(s_f < -smax), int(s_r > smax) - int(s_r < -smax))
-            M, g = contact_step(plant, self.config, contact)
-            out = z @ M
-            gains = g[None]
-        v = out.tolist()
+        contact = (int(s_f > smax) - int(s_f < -smax), int(s_r > smax) - int(s_r < -smax))
         P_s = self._P_s
-        relieved = not (
-            -P_s <= v[_P0] <= P_s and -P_s <= v[_P1] <= P_s and -P_s <= v[_P2] <= P_s
-            and -P_s <= v[_P3] <= P_s
+        at_setting = not (
+            -P_s < z[_P0] < P_s and -P_s < z[_P1] < P_s and -P_s < z[_P2] < P_s
+            and -P_s < z[_P3] < P_s
         )  # fmt: skip
-        if relieved:
+        # on a bump stop: the step of its contact mode
+        out = z @ (self._group[0] if contact == (0, 0) else self._contact_matrix(0, contact))
+        v = out.tolist()
+        relieved = False
+        if (self._orifice or at_setting or max(map(abs, v[OUT_SAMPLES:])) > P_s
+                or not (-P_s <= v[_P0] <= P_s and -P_s <= v[_P1] <= P_s
+                        and -P_s <= v[_P2] <= P_s and -P_s <= v[_P3] <= P_s)):  # fmt: skip
             out = out[None, :]
-            self._relieve(out, np.ones(1, dtype=bool), gains)
+            relieved = bool(self._step_valves(self._rows, out, np.array([contact]))[0])
             out = out[0]
             v = out.tolist()
         z[:N_STATES] = out[:N_STATES]
@@ -605,7 +666,7 @@ class TruckBatch:
         self._susp_one = (s_f, s_r)
         peak = max(self._peak_one, abs(R_f), abs(R_r))
         rise = peak - self._peak_one if self._peak_reward else 0.0
-        terms = step_terms(R_f, R_r, s_f, s_r, power, self._weights, self._smax, rise)
+        terms = step_terms(R_f, R_r, s_f, s_r, power, self._weights, self._smax, rise, relieved)
         self._peak_one = peak
         self.peak_R[0] = peak
         if self._plain_state_obs:

@@ -27,12 +27,26 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
 
     The plant is :class:`truckroll_env.model.TruckModel` at the episode's speed, stepped exactly
     (zero-order hold) every ``dt`` seconds, with the physical limits of real hardware: the valve
-    current ``|i| <= i_max``, the relief pressure ``|dP| <= P_s`` (the pressure state cannot pass
-    it), and the bump stops: past a suspension roll ``|phi - phi_u| = susp_roll_max`` (6 deg) an
-    axle meets a stiff roll spring (``k_stop``, 2e7 N m/rad, assumed) between body and axle, so
-    the body cannot lean further than the stop allows; the truck is then piecewise linear, each
-    contact mode stepped exactly with its own discrete plant (the mode of a step is the one its
-    start is in). A step on the stop is also penalised and reported (``travel_violation``).
+    current ``|i| <= i_max``; the relief valves, which hold each pressure within ``|dP| <= P_s``
+    at every instant (a valve opens the instant its pressure reaches ``P_s``, found within the
+    step to 2.4 us, holds it there while the valve and the piston push it outward, and shuts when
+    they no longer do: :mod:`truckroll_env.hydraulics`), so that no actuator ever pushes with more
+    than ``A_p P_s``; and the bump stops: past a suspension roll
+    ``|phi - phi_u| = susp_roll_max`` (6 deg) an axle meets a stiff roll spring (``k_stop``,
+    2e7 N m/rad, assumed) between body and axle, so the body cannot lean further than the stop
+    allows; the truck is then piecewise linear, each contact mode stepped exactly with its own
+    discrete plant (the mode of a step is the one its start is in). A step on the stop is also
+    penalised and reported (``travel_violation``); a step with a relief valve open is reported
+    (``relief_active``) and counted in the constraint cost.
+
+    The servo-valve's flow is the seed paper's linear law ``Q_L = K_x Xv - K_p dP`` by default,
+    its linearisation at the null; ``valve_flow="orifice"`` takes the orifice law it linearises,
+    ``Q_L = K_x Xv sqrt(1 - sign(Xv) dP / P_s) - K_p dP`` (Merritt, "Hydraulic Control Systems",
+    1967), with the same null gains: a spool opened towards a chamber near the supply pressure
+    passes ever less flow, so the pressure approaches ``P_s`` instead of running past it, and the
+    relief valve opens only when the body itself drives a chamber past the setting. The orifice
+    law is stepped in ``valve_substeps`` sub-steps (8 by default) by Heun's method
+    (``docs/model.md`` s.10 has both laws, their limits and the convergence measured).
 
     ## Action Space
 
@@ -123,9 +137,11 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     read it (Lagrangian PPO and the like need no wrapper)::
 
         cost = stop_contact_cost [on a bump stop] + lift_off_cost [a wheel lifts off]
+               + relief_cost [a relief valve open during the step]
 
-    with ``stop_contact_cost = lift_off_cost = 1`` per step by default (:class:`RewardWeights`,
-    assumed); it is not part of the reward.
+    with ``stop_contact_cost = lift_off_cost = relief_cost = 1`` per step by default
+    (:class:`RewardWeights`, assumed); it is not part of the reward. A result "inside the
+    physics" has none of the three.
 
     ## Starting State
 
@@ -178,6 +194,8 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``vary_manoeuvres`` | True | draw onset, direction and shape; False: the nominal shape at 1 s, turning left first (the fixed prior of earlier versions, a leak: for studies only) |
     | ``reward`` | ``"quadratic"`` | or ``"peak"``: also charge each rise of the running peak ``|R|`` (see Rewards) |
     | ``steering_history`` | 0.0 | seconds of past steering in the observation (0, or 0.1-5 s) |
+    | ``valve_flow`` | ``"linear"`` | the servo-valve's flow law, or ``"orifice"`` (see Description) |
+    | ``valve_substeps`` | None | sub-steps of the valve in a control step (None: 4 for the linear law, where they only start the search for a relief event, 8 for the orifice law), 1-256 |
 
     ```python
     >>> import gymnasium as gym
@@ -199,7 +217,10 @@ class TruckRollEnv(gym.Env[np.ndarray, np.ndarray]):
       shape, and a 12.5 s episode (the fixed prior remains as ``vary_manoeuvres=False``); physical
       bump stops; a causal steering rate; ``info["cost"]`` is the constraint cost (the reward's
       cost is ``info["reward_cost"]``); the ``reward="peak"`` option (``info["cost_peak"]``,
-      zero by default) and the ``steering_history`` observation.
+      zero by default) and the ``steering_history`` observation; relief valves that act within
+      the step (before: a clip of the pressure at the step's end, under which an actuator pushed
+      with up to 1.9 ``A_p P_s`` for a whole step), the relief in ``info["cost"]``, and the
+      ``valve_flow="orifice"`` option.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}

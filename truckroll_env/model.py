@@ -409,6 +409,46 @@ class TruckModel:
         offset = scipy.linalg.lu_solve(scipy.linalg.lu_factor(contact.E), c0)
         return contact, offset
 
+    def hydraulic_system(
+        self, held: Sequence[int] = (0, 0, 0, 0), offset: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(A_h, B_h)`` of ``x' = A_h x + B_h v``, ``v = [delta_f, i (4), q (4), 1]``: the truck
+        with some relief valves open, and an extra inflow ``q`` (m^3/s) into each actuator.
+
+        A relief valve holds its actuator's pressure at the setting while the valve and the
+        piston would push it further: the pressure equation of an actuator ``j`` with
+        ``held[j] != 0`` becomes ``dP_j' = 0`` (the excess flow leaves through the relief valve)
+        and ``dP_j`` stays where it is, ``held[j] * P_s``; the body and the axle keep feeling it.
+        The inflow ``q`` is what a flow law other than the linear one adds to the pressure
+        equation's right-hand side (:func:`truckroll_env.actuators.orifice_flow_excess`); it does
+        nothing to a held pressure. ``offset`` is a constant state derivative
+        (:meth:`bump_stop_contact`'s), carried in the last column.
+
+        :param held: per actuator (fl, fr, rl, rr): 0 (its relief valve shut), +1 or -1 (open,
+            the pressure held at ``+P_s`` or ``-P_s``).
+        :param offset: the contact mode's offset ``c`` (``x' = ... + c``); none by default.
+        :raises ValueError: a model without actuators, or ``held`` not four of -1, 0, +1.
+        """
+        if self.actuator is None:
+            raise ValueError("the passive truck has no actuators, so no relief valves")
+        held = tuple(int(h) for h in held)
+        if len(held) != len(PRESSURE_INDEX) or any(h not in (-1, 0, 1) for h in held):
+            raise ValueError(f"held must be four of -1, 0, +1 (fl, fr, rl, rr), got {held!r}")
+        n = self.n_states
+        inflow = np.zeros((n, len(PRESSURE_INDEX)))
+        inflow[PRESSURE_INDEX, np.arange(len(PRESSURE_INDEX))] = 1.0
+        c0 = np.zeros(n) if offset is None else self.E @ np.asarray(offset, dtype=float)
+        c0[PRESSURE_INDEX] = 0.0  # an offset moves no pressure directly (it acts on body and axles)
+        E, A0 = self.E.copy(), self.A0.copy()
+        B = np.hstack([self.B01, self.B02, inflow, c0[:, None]])
+        for j, h in enumerate(held):
+            if h:
+                p = PRESSURE_INDEX[j]
+                E[p, :], A0[p, :], B[p, :] = 0.0, 0.0, 0.0
+                E[p, p] = 1.0
+        lu = scipy.linalg.lu_factor(E)
+        return scipy.linalg.lu_solve(lu, A0), scipy.linalg.lu_solve(lu, B)
+
     def eigenvalues(self) -> np.ndarray:
         """Eigenvalues of ``A`` (1/s), sorted by decreasing real part."""
         lam = np.linalg.eigvals(self.A)

@@ -53,6 +53,8 @@ class RewardWeights(_Params):
     # the constraint cost (info["cost"], safety-gymnasium's convention), apart from the reward
     stop_contact_cost: float = _param(1.0, "- per step", "assumed: one unit per step on a stop", _NN)
     lift_off_cost: float = _param(1.0, "- per step", "assumed: one unit for the lift-off step", _NN)
+    relief_cost: float = _param(1.0, "- per step", "assumed: one unit per step with a relief "
+                                "valve open", _NN)  # fmt: skip
 
 
 def step_terms(
@@ -64,6 +66,7 @@ def step_terms(
     weights: RewardWeights,
     susp_roll_max: float,
     peak_rise: Any = 0.0,
+    relief: Any = False,
 ) -> dict[str, Any]:
     """The cost terms, the reward and the end flags of one step: the one definition of the reward.
 
@@ -77,11 +80,12 @@ def step_terms(
     :param susp_roll_max: the travel limit (rad).
     :param peak_rise: the step's rise of the running peak ``max(|R_f|, |R_r|)`` (-, >= 0): nonzero
         only under ``reward="peak"``.
+    :param relief: whether a relief valve was open at some instant of the step.
     :return: :data:`COST_TERMS`, ``cost`` (their sum), ``travel_violation``, ``lift_off``,
         ``reward`` (``1 - min(cost - cost_peak, 1)``, 0 on a lift-off step, minus ``cost_peak``)
         and ``constraint_cost``
-        (``stop_contact_cost [on a stop] + lift_off_cost [lift-off]``: what constrained RL keeps
-        under a budget, apart from the reward).
+        (``stop_contact_cost [on a stop] + lift_off_cost [lift-off] + relief_cost [relief open]``:
+        what constrained RL keeps under a budget, apart from the reward).
     """
     s_f, s_r = susp_f / susp_roll_max, susp_r / susp_roll_max
     violation = (abs(s_f) > 1.0) | (abs(s_r) > 1.0)
@@ -106,7 +110,8 @@ def step_terms(
     # the constraint cost of constrained RL: the physical limits' events, weighted
     terms["constraint_cost"] = (
         weights.stop_contact_cost * violation + weights.lift_off_cost * lift_off
-    )
+        + weights.relief_cost * relief
+    )  # fmt: skip
     return terms
 
 

@@ -43,11 +43,15 @@ from truckroll_env.model import (
     check_variant,
     is_statically_roll_stable,
 )
+from truckroll_env.actuators import check_valve_flow
+from truckroll_env.hydraulics import SUBSTEPS
 from truckroll_env.params import ActuatorParams, VehicleParams
 from truckroll_env.reward import RewardWeights
 from truckroll_env.units import DEG, KMH
 
 DT_RANGE = (1e-3, 0.1)  # s: finer is pointless for a 50 Hz valve and costly; coarser misses it
+#: sub-steps of the valve within a control step, at most (a convergence study's finest)
+MAX_VALVE_SUBSTEPS = 256
 SPEED_RANGE_KMH = (60.0, 100.0)  # drawn per episode
 #: speeds the linear model means for a heavy truck: above walking pace, below any top speed
 SPEED_LIMITS_KMH = (10.0, 150.0)
@@ -213,6 +217,8 @@ class EnvConfig:
     vary_manoeuvres: bool = True
     reward: str = "quadratic"
     steering_history: float = 0.0
+    valve_flow: str = "linear"
+    valve_substeps: int | None = None
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -275,6 +281,16 @@ class EnvConfig:
             )
         for name in ("steering_preview", "steering_history"):
             put(name, _check_sampled_seconds(name, getattr(self, name)))
+        put("valve_flow", check_valve_flow(self.valve_flow))
+        substeps = self.valve_substeps
+        if substeps is None:
+            put("valve_substeps", SUBSTEPS[self.valve_flow])
+        elif (isinstance(substeps, bool) or not isinstance(substeps, numbers.Integral)
+              or not 1 <= substeps <= MAX_VALVE_SUBSTEPS):  # fmt: skip
+            raise ValueError(f"valve_substeps must be None (the flow law's default) or an "
+                             f"integer in [1, {MAX_VALVE_SUBSTEPS}], got {substeps!r}")  # fmt: skip
+        else:
+            put("valve_substeps", int(substeps))
 
     @property
     def episode_steps(self) -> int:

@@ -1,0 +1,257 @@
+"""The valve within a control step: relief valves that act the instant a pressure reaches the
+setting, and the valve's flow law (written once, for numpy and torch alike).
+
+Over a 20 ms step the valve currents and the steering are held, and the truck is linear, so the
+step is one exact matrix product (:mod:`truckroll_env.core`) as long as no relief valve opens.
+A relief valve opens when an actuator's pressure reaches the setting ``P_s``: from that instant
+the pressure stays at ``+-P_s`` and the excess flow leaves through the valve, until the valve and
+the piston no longer push it outward. That is a mode of the truck like the bump stops' contact
+modes, with its own exact linear dynamics (:meth:`truckroll_env.model.TruckModel.hydraulic_system`:
+the held pressure's equation becomes ``dP' = 0``). Within a step the modes switch at events:
+
+- a pressure of a shut valve passes ``+-P_s`` (the valve opens: the pressure is held there);
+- a held pressure's free rate (what the shut valve's equation would give) turns inward (it shuts).
+
+:func:`advance` steps trucks through a control step in :data:`SUBSTEPS` sub-steps, each the exact
+transition of the current mode; a sub-step whose end shows an event is bisected with the exact
+transitions of its halves, quarters, ... down to ``2**-EVENT_LEVELS`` of it (2.4 us at the
+default 20 ms step: the time of every event is found to that resolution, the held pressure is
+exact, and no pressure passes ``P_s`` by more than a pressure rate times 2.4 us), the mode
+switches there and the rest of the sub-step runs in the new mode. The core runs this only for
+the trucks whose step could meet an event (a pressure at the setting at the step's start, or past
+it at any sub-step instant of the shut-valve step); every other truck keeps its one exact product.
+
+The flow law ``valve_flow="orifice"`` (Merritt's orifice law; the linear law is its linearisation
+at the null: :func:`truckroll_env.actuators.orifice_flow_excess`) makes the step nonlinear: each
+sub-step takes the orifice law's extra inflow as a held input, evaluated by Heun's method (at the
+sub-step's start and at its predicted end, averaged), second order in the sub-step.
+
+Every function here takes the array namespace ``xp`` (``numpy`` or ``torch``) and uses only what
+both provide, so that the differentiable rollouts run the very same step as the env.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Hashable
+from typing import Any
+
+import numpy as np
+
+from truckroll_env.model import PRESSURE_INDEX, STATE_NAMES, zoh
+
+N_STATES = len(STATE_NAMES)
+N_ACT = len(PRESSURE_INDEX)
+#: the held inputs of a sub-step: steering, the four currents, the four extra inflows, a 1
+V_LAYOUT: tuple[str, ...] = ("delta_f", "i_fl", "i_fr", "i_rl", "i_rr",
+                             "q_fl", "q_fr", "q_rl", "q_rr", "one")  # fmt: skip
+V_DELTA, V_CURRENT, V_INFLOW, V_ONE = 0, slice(1, 5), slice(5, 9), 9
+N_V = len(V_LAYOUT)
+#: sub-steps of a control step, per flow law: the event search's first resolution (linear law:
+#: the step is exact between events), and the orifice law's integration step (converged: LQR-FF's
+#: suite figure moves by 2.5e-5 from 8 to 16 sub-steps, docs/model.md s.10)
+SUBSTEPS: dict[str, int] = {"linear": 4, "orifice": 8}
+#: bisection levels of an event within a sub-step: its time is found to 2**-EVENT_LEVELS of it
+EVENT_LEVELS = 10
+
+
+def mode_transitions(model: Any, held: tuple[int, ...], offset: np.ndarray | None, h: float,
+                     levels: int = EVENT_LEVELS) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The exact transitions of one mode over a sub-step and its halvings, and the free rates.
+
+    :param model: the truck (:class:`~truckroll_env.model.TruckModel`) of the mode's contact.
+    :param held: per actuator 0, +1 or -1 (:meth:`~truckroll_env.model.TruckModel.hydraulic_system`).
+    :param offset: the contact mode's state-derivative offset, or ``None``.
+    :param h: the sub-step (s).
+    :param levels: halvings of ``h`` to tabulate.
+    :return: ``T`` ``(levels + 1, N_STATES + N_V, N_STATES)``, ``[x, v] @ T[m]`` being the state
+        after ``h / 2**m``; and ``D`` ``(N_STATES + N_V, N_ACT)``, ``[x, v] @ D`` the four
+        pressures' rates (Pa/s) with every relief valve shut (what decides an event).
+    """
+    A, B = model.hydraulic_system(held, offset)
+    T = np.empty((levels + 1, N_STATES + N_V, N_STATES))
+    for m in range(levels + 1):
+        Ad, Bd = zoh(A, B, h / 2**m)
+        T[m, :N_STATES], T[m, N_STATES:] = Ad.T, Bd.T
+    for j, hj in enumerate(held):  # a held pressure stays exactly where it is
+        if hj:
+            T[:, :, PRESSURE_INDEX[j]] = 0.0
+            T[:, PRESSURE_INDEX[j], PRESSURE_INDEX[j]] = 1.0
+    A_free, B_free = model.hydraulic_system((0,) * N_ACT, offset)
+    D = np.vstack([A_free[PRESSURE_INDEX].T, B_free[PRESSURE_INDEX].T])
+    return T, D
+
+
+class ModeTables:
+    """The sub-step transitions of every (plant, contact, relief) mode met so far, stacked so
+    that each truck's can be gathered by its mode index; built on first use.
+
+    :param substeps: sub-steps per control step.
+    :param levels: bisection levels (:data:`EVENT_LEVELS`).
+    :param builder: ``builder(key) -> (model, offset, dt)`` for a mode's plant and contact key.
+    """
+
+    def __init__(self, substeps: int, levels: int,
+                 builder: Callable[[Hashable], tuple[Any, np.ndarray | None, float]]) -> None:  # fmt: skip
+        self.substeps, self.levels, self.builder = int(substeps), int(levels), builder
+        self._index: dict[tuple[Hashable, tuple[int, ...]], int] = {}
+        self._T: list[np.ndarray] = []
+        self._D: list[np.ndarray] = []
+        self._stacked: dict[Any, tuple[Any, Any]] = {}
+        units = 2**self.levels
+        # the coarsest level whose piece fits in r remaining units: levels - floor(log2 r)
+        fit = np.zeros(units + 1, dtype=np.int64)
+        fit[1:] = self.levels - np.floor(np.log2(np.arange(1, units + 1))).astype(np.int64)
+        self.fit_level = fit
+        self.piece = (2 ** (self.levels - np.arange(self.levels + 1))).astype(np.int64)
+
+    def __len__(self) -> int:
+        return len(self._T)
+
+    def index(self, plant_key: Hashable, held: tuple[int, ...]) -> int:
+        """The mode index of a plant-and-contact key with relief pattern ``held``."""
+        key = (plant_key, held)
+        found = self._index.get(key)
+        if found is None:
+            model, offset, dt = self.builder(plant_key)
+            T, D = mode_transitions(model, held, offset, dt / self.substeps, self.levels)
+            found = self._index[key] = len(self._T)
+            self._T.append(T)
+            self._D.append(D)
+            self._stacked.clear()
+        return found
+
+    def stacked(self, xp: Any, like: Any = None) -> tuple[Any, Any]:
+        """``(T, D)`` of every mode, stacked, as arrays of ``xp`` (on ``like``'s device, dtype)."""
+        key = (xp.__name__, getattr(like, "device", None), getattr(like, "dtype", None))
+        found = self._stacked.get(key)
+        if found is None:
+            T, D = np.stack(self._T), np.stack(self._D)
+            found = (T, D) if xp is np else (_as(xp, T, like), _as(xp, D, like))
+            self._stacked[key] = found
+        return found
+
+    def lookup(self, plant_keys: list[Hashable], held: Any) -> np.ndarray:
+        """The mode index of each truck (numpy ints), from its plant-and-contact key and the
+        relief pattern of its row of ``held`` (``(n, 4)``, -1, 0 or +1)."""
+        patterns = np.asarray(_numpy(held), dtype=np.int64)
+        return np.array([self.index(k, tuple(p)) for k, p in zip(plant_keys, patterns.tolist(),
+                                                                  strict=True)], dtype=np.int64)  # fmt: skip
+
+
+def _numpy(a: Any) -> np.ndarray:
+    return a.detach().cpu().numpy() if hasattr(a, "detach") else np.asarray(a)
+
+
+def _as(xp: Any, a: np.ndarray, like: Any) -> Any:
+    """``a`` as an array of ``xp``: torch's on ``like``'s device, floats in ``like``'s dtype."""
+    if xp is np:
+        return a
+    if a.dtype.kind == "f":
+        return xp.as_tensor(a, device=like.device, dtype=like.dtype)
+    return xp.as_tensor(a, device=like.device)
+
+
+def _pressure_columns(xp: Any, like: Any) -> Any:
+    """``(4, N_STATES)``: ``y @ S`` puts four per-actuator values in the state's pressure columns."""
+    select = np.zeros((N_ACT, N_STATES))
+    select[np.arange(N_ACT), PRESSURE_INDEX] = 1.0
+    return _as(xp, select, like)
+
+
+def held_at_start(xp: Any, x: Any, v: Any, D: Any, P_s: float) -> Any:
+    """``(n, 4)``: which relief valves are open at a step's start, -1, 0 or +1: a pressure at the
+    setting whose shut-valve rate (``[x, v] @ D``, ``D`` per truck) does not turn it inward."""
+    p = x[:, PRESSURE_INDEX]
+    rate = _product(xp, x, v, D)
+    side = xp.sign(p)
+    return xp.where((xp.abs(p) >= P_s) & (side * rate >= 0), side, 0.0 * p)
+
+
+def advance(
+    xp: Any,
+    x: Any,
+    v: Any,
+    held: Any,
+    modes: Callable[[Any], np.ndarray],
+    tables: ModeTables,
+    P_s: float,
+    excess: Callable[[Any], Any] | None = None,
+) -> tuple[Any, Any, Any]:
+    """Step trucks through one control step, their relief valves acting within it.
+
+    :param xp: the array namespace, ``numpy`` or ``torch``.
+    :param x: ``(n, N_STATES)`` the states at the step's start (SI).
+    :param v: ``(n, N_V)`` the inputs held over the step (:data:`V_LAYOUT`; inflows zero).
+    :param held: ``(n, 4)`` the relief valves open at the start, -1, 0 or +1 (floats:
+        :func:`held_at_start`).
+    :param modes: ``modes(held) -> (n,)`` numpy ints, each truck's mode index
+        (:meth:`ModeTables.lookup` with its plant and contact key).
+    :param tables: the modes' transitions.
+    :param P_s: the relief setting (Pa).
+    :param excess: the flow law's extra inflow, ``excess(x) -> (n, 4)`` (m^3/s), for the
+        orifice law; ``None`` for the linear law.
+    :return: the states at the step's end, the valves open then, and ``(n,)`` bools: a relief
+        valve was open at some instant of the step.
+    """
+    ints = np.zeros(x.shape[0], dtype=np.int64)
+    zero_int = ints if xp is np else _as(xp, ints, x)
+    fit, piece = (tables.fit_level, tables.piece) if xp is np else (
+        _as(xp, tables.fit_level, x), _as(xp, tables.piece, x))  # fmt: skip
+    to_state = _pressure_columns(xp, x)
+    relieved = (held != 0).any(1)
+    mode = _as(xp, modes(held), x)
+    T, D = tables.stacked(xp, x)  # after the lookup: it may have built new modes
+    units = 2**tables.levels
+    for _ in range(tables.substeps):
+        if excess is not None:  # Heun: the orifice law's inflow at the start and predicted end
+            q0 = xp.where(held == 0, excess(x), 0.0 * held)
+            predicted = _product(xp, x, _with_inflow(xp, v, q0), T[mode, 0])
+            q = 0.5 * (q0 + xp.where(held == 0, excess(predicted), 0.0 * held))
+            v = _with_inflow(xp, v, q)
+        remaining = zero_int + units
+        cap = zero_int
+        while True:
+            active = remaining > 0
+            if not bool(active.any()):
+                break
+            level = xp.maximum(cap, fit[remaining])
+            x_try = _product(xp, x, v, T[mode, level])
+            held_state = xp.matmul(held, to_state)  # a held pressure is exactly +-P_s
+            x_try = xp.where(held_state != 0, held_state * P_s, x_try)
+            p = x_try[:, PRESSURE_INDEX]
+            rate = _product(xp, x_try, v, D[mode])
+            opens = (held == 0) & (xp.abs(p) > P_s)
+            shuts = (held != 0) & (held * rate < 0)
+            event = (opens | shuts).any(1) & active
+            at_finest = level == tables.levels
+            accept = active & (~event | at_finest)
+            x = xp.where(accept[:, None], x_try, x)
+            remaining = remaining - xp.where(accept, piece[level], 0 * remaining)
+            switch = event & at_finest  # the event lies in this finest piece: the mode switches
+            cap = xp.where(event & ~at_finest, level + 1, xp.where(switch, 0 * cap, cap))
+            if bool(switch.any()):
+                opening = opens & switch[:, None]
+                side = xp.sign(p)
+                held = xp.where(opening, side, xp.where(shuts & switch[:, None], 0.0 * held, held))
+                # the opening pressure is set at the setting (it passed it within 2**-levels)
+                limit = xp.matmul(xp.where(opening, side, 0.0 * p), to_state)
+                x = xp.where(limit != 0, limit * P_s, x)
+                relieved = relieved | opening.any(1)
+                mode = _as(xp, modes(held), x)
+                T, D = tables.stacked(xp, x)
+        if excess is not None:
+            v = _with_inflow(xp, v, 0.0 * held)
+    return x, held, relieved
+
+
+def _product(xp: Any, x: Any, v: Any, M: Any) -> Any:
+    """Each truck's ``[x, v]`` times its own matrix: ``(n, a), (n, a, b) -> (n, b)``."""
+    return xp.matmul(xp.concatenate([x, v], 1)[:, None, :], M)[:, 0, :]
+
+
+def _with_inflow(xp: Any, v: Any, q: Any) -> Any:
+    return xp.concatenate([v[:, :V_INFLOW.start], q, v[:, V_INFLOW.stop :]], 1)
+
+
+__all__ = ["EVENT_LEVELS", "SUBSTEPS", "V_LAYOUT", "ModeTables", "advance", "held_at_start",
+           "mode_transitions"]  # fmt: skip

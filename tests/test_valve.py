@@ -10,6 +10,7 @@ import pytest
 
 import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
 from truckroll_env.core import N_OUT, N_STATES, TruckBatch
+from truckroll_env.dynamics import finish_step
 from truckroll_env.model import PRESSURE_INDEX, TruckModel, zoh
 from truckroll_env.params import ActuatorParams
 from truckroll_env.simulation import EnvConfig
@@ -97,13 +98,14 @@ def test_a_step_that_opens_no_valve_is_the_one_exact_product() -> None:
     core.reset(rngs=[np.random.default_rng(s) for s in range(8)],
                options={"manoeuvre": "dlc", "speed_kmh": 70, "amplitude_deg": 1.5})  # fmt: skip
     rng = np.random.default_rng(1)
-    for k in range(150):
+    for _ in range(150):
         core.step(0.05 * rng.uniform(-1, 1, (8, 4)))
         assert np.abs(core.state[:, PRESSURE_INDEX]).max() < 0.9 * ACT.P_s
     core._load(0.05 * rng.uniform(-1, 1, (8, 4)))
     product = core._product()
-    stepped = product.copy()
-    relieved = core._step_valves(core._rows, stepped, np.zeros((8, 2), dtype=np.int64))
+    free = np.zeros((8, 2), dtype=np.int64)
+    stepped, relieved = finish_step(np, core.z, product, lambda idx: core._entries(idx, free),
+                                    core.tables, np.ones(8, dtype=bool))  # fmt: skip
     assert not relieved.any()
     scale = np.abs(product[:, :N_OUT]).max(axis=0) + 1e-30
     np.testing.assert_array_less(np.abs(stepped[:, :N_OUT] - product[:, :N_OUT]) / scale, 1e-12)

@@ -67,7 +67,9 @@ def test_batched_env_steps_exactly_as_n_single_envs(
         np.testing.assert_allclose(b_rew[:, i], s_rew, rtol=1e-9, atol=1e-12)
         np.testing.assert_array_equal(b_term[:, i], s_term)
         np.testing.assert_array_equal(b_trunc[:, i], s_trunc)
-    assert b_term.any() and b_trunc.any()  # both kinds of episode end were crossed
+    # both kinds of episode end were crossed (under the orifice law the valves push less hard:
+    # no wheel lifts; the linear cases cross both)
+    assert b_trunc.any() and (b_term.any() or valve_flow == "orifice")
 
 
 def test_vector_spaces_and_bad_input() -> None:

@@ -27,32 +27,42 @@ from typing import Any
 
 import numpy as np
 
-from truckroll_env.actuators import orifice_flow_excess
-from truckroll_env.hydraulics import (
-    EVENT_LEVELS,
-    N_V,
-    V_CURRENT,
-    V_DELTA,
-    V_ONE,
-    ModeTables,
-    advance,
-    held_at_start,
+from truckroll_env.dynamics import (  # noqa: F401  (the layout, re-exported for the core's users)
+    A_Y,
+    N_OUT,
+    N_STATES,
+    OUT_FLOWS,
+    OUT_FORCES,
+    OUT_NAMES,
+    OUT_OUTPUTS,
+    OUT_SAMPLES,
+    PHI,
+    R_F,
+    R_R,
+    SUSP_F,
+    SUSP_R,
+    Z_ACTION,
+    Z_DELTA_NEXT,
+    Z_DELTA_NOW,
+    Z_LAYOUT,
+    Z_ONE,
+    Z_RATE_NEXT,
+    Z_SPEED,
+    StepTables,
+    action_expansion,
+    contact_modes,
+    finish_step,
+    output_map,
+    output_rows,
+    step_matrix,
 )
-from truckroll_env.model import (
-    ACTUATORS,
-    AXLE_MAP,
-    PRESSURE_INDEX,
-    SPOOL_INDEX,
-    STATE_NAMES,
-    zoh,
-)
+from truckroll_env.model import PRESSURE_INDEX, SPOOL_INDEX
 from truckroll_env.reward import COST_TERMS, step_terms
 from truckroll_env.simulation import (
     MAX_TABLE_ENTRIES,
     OBS_BOUND,
     PLANT_OUTPUTS,
     SENSOR_OBS_NAMES,
-    build_plant,
     EnvConfig,
     Episode,
     Plant,
@@ -60,33 +70,8 @@ from truckroll_env.simulation import (
     observation_scales,
 )
 
-N_STATES = len(STATE_NAMES)
-#: the columns of a truck's row ``z``: state, steering next, its rate, speed, steering now, 1, action
-Z_LAYOUT: tuple[str, ...] = (*STATE_NAMES, "delta_next", "delta_rate_next", "speed", "delta_now",
-                             "one")  # fmt: skip
-Z_DELTA_NEXT, Z_RATE_NEXT, Z_SPEED, Z_DELTA_NOW, Z_ONE = range(N_STATES, N_STATES + 5)
-Z_ACTION = N_STATES + 5  # first action column
-#: the rows of a step product: the next state, then the plant outputs, the actuator forces (N)
-#: and the load flows (m^3/s) after the step
-OUT_OUTPUTS = N_STATES
-R_F, R_R, SUSP_F, SUSP_R, PHI, A_Y = range(OUT_OUTPUTS, OUT_OUTPUTS + len(PLANT_OUTPUTS))
-OUT_FORCES = slice(OUT_OUTPUTS + 6, OUT_OUTPUTS + 10)
-OUT_FLOWS = slice(OUT_OUTPUTS + 10, OUT_OUTPUTS + 14)
-N_OUT = OUT_OUTPUTS + 14
-#: past the outputs, a step product holds the four pressures at each interior sub-step instant of
-#: the shut-valve step (``k dt / K``, k = 1 .. K - 1): where none of them, nor the step's end,
-#: passes the relief setting, no relief valve opens in the step (:mod:`truckroll_env.hydraulics`)
-OUT_SAMPLES = N_OUT
-OUT_NAMES: tuple[str, ...] = (
-    *STATE_NAMES,
-    *PLANT_OUTPUTS,
-    *(f"F_{j}" for j in ACTUATORS),
-    *(f"QL_{j}" for j in ACTUATORS),
-)
 N_STATE_OBS = N_STATES + 3  # state, steering, its rate, speed: z[:17] over the scales
 _P0, _P1, _P2, _P3 = PRESSURE_INDEX.tolist()
-_PHI = STATE_NAMES.index("phi")
-_PHI_U = np.array([STATE_NAMES.index("phi_uf"), STATE_NAMES.index("phi_ur")])
 
 #: per-truck scalars of a step's info, in every consumer (single env, batch, evaluation)
 STEP_INFO_KEYS: tuple[str, ...] = (
@@ -114,119 +99,6 @@ def check_action(action: Any, n_actions: int, batch: int | None = None) -> np.nd
     elif a is action:
         a = a.copy()  # the caller's array stays the caller's
     return a
-
-
-def action_expansion(config: EnvConfig) -> np.ndarray:
-    """``(4, n_actions)``: the four valve currents (A) per unit of normalised action."""
-    i_max = config.actuator.i_max
-    if config.n_actions == 4:
-        return np.eye(4) * i_max
-    return AXLE_MAP.expansion * i_max
-
-
-def _output_rows(model: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(C, D1, D2)`` of every product row past the state (:data:`OUT_NAMES`: the plant outputs,
-    the actuator forces and the load flows), as the model defines them: ``C x + D1 delta + D2 i``."""
-    C, D1, D2 = model.output_matrix(OUT_NAMES[OUT_OUTPUTS:])
-    return C, D1[:, 0], D2
-
-
-def output_rows(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(C, D1, D2)`` of the product rows after the state, for the free plant (cached)."""
-    cached = plant.step_cache.get("rows")
-    if cached is None:
-        cached = plant.step_cache["rows"] = _output_rows(plant.model)
-    return cached
-
-
-def _fused(
-    config: EnvConfig,
-    model: Any,
-    offset: np.ndarray | None,
-    dt: float,
-) -> np.ndarray:
-    """The step matrix of one contact mode, in the columns of a truck's row ``z``: ``z @ M`` is
-    the next state (exact zero-order hold of ``x' = A x + B1 delta + B2 i + offset``), the
-    outputs ``C x_next + D1 delta_next + D2 i (+ the offset's a_y)`` and the pressures at the
-    step's interior sub-step instants (:data:`OUT_SAMPLES`), all with the relief valves shut."""
-    G = action_expansion(config)  # currents = G a
-    c = offset
-    K = config.valve_substeps
-    blocks = []
-    inputs = np.column_stack([model.B1, model.B2] if offset is None else [model.B1, model.B2, c])
-    for k in range(1, K + 1):  # the state after k dt / K; the last is the step's end
-        Ad, Bd = zoh(model.A, inputs, dt * k / K)
-        H = np.zeros((N_STATES, Z_ACTION + config.n_actions))  # x(t_k) = H z
-        H[:, :N_STATES] = Ad
-        H[:, Z_DELTA_NOW] = Bd[:, 0]
-        H[:, Z_ONE] = 0.0 if offset is None else Bd[:, 5]
-        H[:, Z_ACTION:] = Bd[:, 1:5] @ G
-        blocks.append(H)
-    H = blocks[-1]
-    C, D1, D2 = _output_rows(model)
-    Y = C @ H
-    Y[:, Z_DELTA_NEXT] += D1
-    Y[:, Z_ACTION:] += D2 @ G
-    if offset is not None:  # a_y = v (beta' + psi_dot): beta' carries the offset's first entry
-        Y[A_Y - OUT_OUTPUTS, Z_ONE] += model.speed * offset[STATE_NAMES.index("beta")]
-    samples = [b[PRESSURE_INDEX] for b in blocks[:-1]]
-    M = np.ascontiguousarray(np.vstack([H, Y, *samples]).T)
-    M.setflags(write=False)
-    return M
-
-
-def _contact_model(plant: Plant, contact: tuple[int, int]) -> tuple[Any, np.ndarray | None]:
-    """The truck in a contact mode and its offset (``None``: both axles off their stops)."""
-    if contact == (0, 0):
-        return plant.model, None
-    key = ("contact model", contact)
-    cached = plant.step_cache.get(key)
-    if cached is None:
-        cached = plant.step_cache[key] = plant.model.bump_stop_contact(*contact)
-    return cached
-
-
-def step_matrix(plant: Plant, config: EnvConfig, contact: tuple[int, int] = (0, 0)) -> np.ndarray:
-    """``(len(Z_LAYOUT) + n_actions, N_OUT + 4 (K - 1))``: ``z @ M`` is the next state, the
-    outputs and the interior pressure samples, with the axles in ``contact`` (0, +1 or -1 per
-    axle: off or on their bump stops) and the relief valves shut. Cached on the plant.
-
-    The truck is piecewise linear: each contact mode is the exact zero-order hold of its own
-    affine model (:meth:`truckroll_env.model.TruckModel.bump_stop_contact`), built on first use.
-    """
-    key = ("step", contact, config.n_actions, config.actuator.i_max, config.valve_substeps)
-    cached = plant.step_cache.get(key)
-    if cached is None:
-        model, offset = _contact_model(plant, contact)
-        cached = plant.step_cache[key] = _fused(config, model, offset, plant.dt)
-    return cached
-
-
-def output_map(plant: Plant, config: EnvConfig, contact: tuple[int, int]) -> np.ndarray:
-    """``(N_STATES + 2 + n_actions, N_OUT - OUT_OUTPUTS)``: the outputs from the step's end,
-    ``[x_next, delta_next, 1, a] @ W`` (for a step that did not end as one product). Cached."""
-    key = ("outputs", contact, config.n_actions, config.actuator.i_max)
-    cached = plant.step_cache.get(key)
-    if cached is None:
-        model, offset = _contact_model(plant, contact)
-        C, D1, D2 = _output_rows(model)
-        W = np.zeros((N_STATES + 2 + config.n_actions, C.shape[0]))
-        W[:N_STATES] = C.T
-        W[N_STATES] = D1
-        if offset is not None:
-            W[N_STATES + 1, A_Y - OUT_OUTPUTS] = model.speed * offset[STATE_NAMES.index("beta")]
-        W[N_STATES + 2 :] = (D2 @ action_expansion(config)).T
-        W.setflags(write=False)
-        cached = plant.step_cache[key] = W
-    return cached
-
-
-def _mode_builder(key: tuple[tuple[Any, ...], tuple[int, int]]) -> tuple[Any, Any, float]:
-    """A mode's truck, contact offset and control period, from its (plant key, contact)."""
-    plant_key, contact = key
-    plant = build_plant(*plant_key)
-    model, offset = _contact_model(plant, contact)
-    return model, offset, plant.dt
 
 
 class TruckBatch:
@@ -266,8 +138,8 @@ class TruckBatch:
         self._act = config.actuator
         self._plants: list[Plant | None] = [None] * N
         self._orifice = config.valve_flow == "orifice"
-        #: the relief and contact modes' sub-step transitions, shared by all trucks
-        self.modes = ModeTables(config.valve_substeps, EVENT_LEVELS, _mode_builder)
+        #: the step's matrices per plant and contact mode, and the relief modes' transitions
+        self.tables = StepTables(config)
         self._slot = np.zeros(N, dtype=np.intp)  # each truck's plant, as an index into _matrices
         self._slot_of: dict[int, int] = {}
         self._matrices: list[np.ndarray] = []
@@ -520,23 +392,13 @@ class TruckBatch:
         z, k = self.z, self.step_count
         self._load(actions)
         out = self._product()
-        susp = z[:, _PHI, None] - z[:, _PHI_U]  # at the step's start: the contact of each axle
-        contact = (susp > self._smax).astype(np.int64) - (susp < -self._smax)
+        contact = contact_modes(np, z, self._smax)  # at the step's start
         touching = np.flatnonzero(contact.any(axis=1))
         for i in touching.tolist():  # on a bump stop: that truck's step is its contact mode's
             out[i] = z[i] @ self._contact_matrix(i, (int(contact[i, 0]), int(contact[i, 1])))
-        relieved = np.zeros(self.num_envs, dtype=bool)
-        if self._orifice:
-            valve = self._rows
-        else:  # a relief valve can act only where a pressure is at the setting or passes it
-            P_s = self._P_s
-            valve = np.flatnonzero(
-                (np.abs(z[:, PRESSURE_INDEX]) >= P_s).any(axis=1)
-                | (np.abs(out[:, PRESSURE_INDEX]) > P_s).any(axis=1)
-                | (np.abs(out[:, OUT_SAMPLES:]) > P_s).any(axis=1)
-            )
-        if valve.size:
-            relieved[valve] = self._step_valves(valve, out, contact)
+        self.tables.trim()
+        out, relieved = finish_step(np, z, out, lambda idx: self._entries(idx, contact),
+                                    self.tables)  # fmt: skip
         z[:, :N_STATES] = out[:, :N_STATES]
         k += 1
         peak = np.maximum(self.peak_R, np.maximum(np.abs(out[:, R_F]), np.abs(out[:, R_R])))
@@ -579,46 +441,9 @@ class TruckBatch:
         assert plant is not None
         return step_matrix(plant, self.config, contact)
 
-    def _step_valves(self, idx: np.ndarray, out: np.ndarray, contact: np.ndarray) -> np.ndarray:
-        """Redo the step of the trucks ``idx`` with their relief valves acting within it (and
-        the orifice law, if it is the env's): their rows of ``out`` (the product's) are replaced
-        by the state at the step's end and its outputs. Returns, per truck of ``idx``, whether a
-        relief valve was open at some instant of the step (:func:`truckroll_env.hydraulics.advance`)."""
-        z = self.z[idx]
-        x0 = z[:, :N_STATES]
-        v = np.zeros((idx.size, N_V))
-        v[:, V_DELTA] = z[:, Z_DELTA_NOW]
-        v[:, V_CURRENT] = z[:, Z_ACTION:] @ self._expansion.T
-        v[:, V_ONE] = 1.0
-        keys = [(self._plants[i].key, (int(contact[i, 0]), int(contact[i, 1])))  # type: ignore[union-attr]
-                for i in idx.tolist()]  # fmt: skip
-        shut = np.zeros((idx.size, len(PRESSURE_INDEX)))
-        free = self.modes.lookup(keys, shut)
-        D = self.modes.stacked(np)[1][free]
-        held = held_at_start(np, x0, v, D, self._P_s)
-        excess = self._flow_excess if self._orifice else None
-        x1, _, relieved = advance(np, x0, v, held, lambda h: self.modes.lookup(keys, h),
-                                  self.modes, self._P_s, excess)  # fmt: skip
-        rows = out[idx]
-        rows[:, :N_STATES] = x1
-        tail = np.empty((idx.size, N_STATES + 2 + self.n_actions))
-        tail[:, :N_STATES] = x1
-        tail[:, N_STATES] = z[:, Z_DELTA_NEXT]
-        tail[:, N_STATES + 1] = 1.0
-        tail[:, N_STATES + 2 :] = z[:, Z_ACTION:]
-        for j, i in enumerate(idx.tolist()):
-            plant = self._plants[i]
-            assert plant is not None
-            W = output_map(plant, self.config, keys[j][1])
-            rows[j, OUT_OUTPUTS:N_OUT] = tail[j] @ W
-        if self._orifice:  # the load flows of the orifice law
-            rows[:, OUT_FLOWS] += self._flow_excess(x1)
-        out[idx] = rows
-        return relieved
-
-    def _flow_excess(self, x: Any) -> Any:
-        """The orifice law's inflow beyond the linear law's, per actuator (m^3/s)."""
-        return orifice_flow_excess(np, x[:, SPOOL_INDEX], x[:, PRESSURE_INDEX], self._act)
+    def _entries(self, idx: np.ndarray, contact: np.ndarray) -> np.ndarray:
+        """The :class:`~truckroll_env.dynamics.StepTables` entries of the trucks ``idx``."""
+        return self.tables.entries([self._plants[i] for i in idx.tolist()], contact[idx])  # type: ignore[misc]
 
     def step_one(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, dict[str, Any]]:
         """The single truck's step (N = 1): the same step as :meth:`step` on Python floats.
@@ -654,9 +479,11 @@ class TruckBatch:
         if (self._orifice or at_setting or max(map(abs, v[OUT_SAMPLES:])) > P_s
                 or not (-P_s <= v[_P0] <= P_s and -P_s <= v[_P1] <= P_s
                         and -P_s <= v[_P2] <= P_s and -P_s <= v[_P3] <= P_s)):  # fmt: skip
-            out = out[None, :]
-            relieved = bool(self._step_valves(self._rows, out, np.array([contact]))[0])
-            out = out[0]
+            self.tables.trim()
+            contacts = np.array([contact])
+            rows, opened = finish_step(np, self.z, out[None, :], lambda idx: self._entries(idx, contacts),
+                                       self.tables, np.ones(1, dtype=bool))  # fmt: skip
+            out, relieved = rows[0], bool(opened[0])
             v = out.tolist()
         z[:N_STATES] = out[:N_STATES]
         self.step_count[0] = k + 1

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from truckroll_env.arrays import as_array, to_numpy
 from truckroll_env.model import PRESSURE_INDEX, STATE_NAMES, zoh
 
 N_STATES = len(STATE_NAMES)
@@ -87,7 +88,8 @@ class ModeTables:
 
     :param substeps: sub-steps per control step.
     :param levels: bisection levels (:data:`EVENT_LEVELS`).
-    :param builder: ``builder(key) -> (model, offset, dt)`` for a mode's plant and contact key.
+    :param builder: ``builder(key) -> (model, offset, dt)``: the truck of a key (a plant in a
+        contact mode), its contact offset and its control period.
     """
 
     def __init__(self, substeps: int, levels: int,
@@ -126,36 +128,23 @@ class ModeTables:
         found = self._stacked.get(key)
         if found is None:
             T, D = np.stack(self._T), np.stack(self._D)
-            found = (T, D) if xp is np else (_as(xp, T, like), _as(xp, D, like))
+            found = (T, D) if xp is np else (as_array(xp, T, like), as_array(xp, D, like))
             self._stacked[key] = found
         return found
 
     def lookup(self, plant_keys: list[Hashable], held: Any) -> np.ndarray:
-        """The mode index of each truck (numpy ints), from its plant-and-contact key and the
-        relief pattern of its row of ``held`` (``(n, 4)``, -1, 0 or +1)."""
-        patterns = np.asarray(_numpy(held), dtype=np.int64)
+        """The mode index of each truck (numpy ints), from its key (a plant in a contact mode)
+        and the relief pattern of its row of ``held`` (``(n, 4)``, -1, 0 or +1)."""
+        patterns = np.asarray(to_numpy(held), dtype=np.int64)
         return np.array([self.index(k, tuple(p)) for k, p in zip(plant_keys, patterns.tolist(),
                                                                   strict=True)], dtype=np.int64)  # fmt: skip
-
-
-def _numpy(a: Any) -> np.ndarray:
-    return a.detach().cpu().numpy() if hasattr(a, "detach") else np.asarray(a)
-
-
-def _as(xp: Any, a: np.ndarray, like: Any) -> Any:
-    """``a`` as an array of ``xp``: torch's on ``like``'s device, floats in ``like``'s dtype."""
-    if xp is np:
-        return a
-    if a.dtype.kind == "f":
-        return xp.as_tensor(a, device=like.device, dtype=like.dtype)
-    return xp.as_tensor(a, device=like.device)
 
 
 def _pressure_columns(xp: Any, like: Any) -> Any:
     """``(4, N_STATES)``: ``y @ S`` puts four per-actuator values in the state's pressure columns."""
     select = np.zeros((N_ACT, N_STATES))
     select[np.arange(N_ACT), PRESSURE_INDEX] = 1.0
-    return _as(xp, select, like)
+    return as_array(xp, select, like)
 
 
 def held_at_start(xp: Any, x: Any, v: Any, D: Any, P_s: float) -> Any:
@@ -194,12 +183,12 @@ def advance(
         valve was open at some instant of the step.
     """
     ints = np.zeros(x.shape[0], dtype=np.int64)
-    zero_int = ints if xp is np else _as(xp, ints, x)
+    zero_int = ints if xp is np else as_array(xp, ints, x)
     fit, piece = (tables.fit_level, tables.piece) if xp is np else (
-        _as(xp, tables.fit_level, x), _as(xp, tables.piece, x))  # fmt: skip
+        as_array(xp, tables.fit_level, x), as_array(xp, tables.piece, x))  # fmt: skip
     to_state = _pressure_columns(xp, x)
     relieved = (held != 0).any(1)
-    mode = _as(xp, modes(held), x)
+    mode = as_array(xp, modes(held), x)
     T, D = tables.stacked(xp, x)  # after the lookup: it may have built new modes
     units = 2**tables.levels
     for _ in range(tables.substeps):
@@ -237,7 +226,7 @@ def advance(
                 limit = xp.matmul(xp.where(opening, side, 0.0 * p), to_state)
                 x = xp.where(limit != 0, limit * P_s, x)
                 relieved = relieved | opening.any(1)
-                mode = _as(xp, modes(held), x)
+                mode = as_array(xp, modes(held), x)
                 T, D = tables.stacked(xp, x)
         if excess is not None:
             v = _with_inflow(xp, v, 0.0 * held)

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from truckroll_env.actuators import check_valve_flow
+from truckroll_env.hydraulics import SUBSTEPS
 from truckroll_env.manoeuvres import (  # noqa: F401  (the episode's timing, re-exported)
     DEFAULT_DT,
     DIRECTIONS,
@@ -27,9 +29,9 @@ from truckroll_env.manoeuvres import (  # noqa: F401  (the episode's timing, re-
     MANOEUVRES,
     MAX_ONSET,
     ONSET,
+    SETTLE_SECONDS,
     SHAPES,
     Manoeuvre,
-    SETTLE_SECONDS,
     check_manoeuvre,
     draw_manoeuvre,
     episode_steps,
@@ -43,8 +45,6 @@ from truckroll_env.model import (
     check_variant,
     is_statically_roll_stable,
 )
-from truckroll_env.actuators import check_valve_flow
-from truckroll_env.hydraulics import SUBSTEPS
 from truckroll_env.params import ActuatorParams, VehicleParams
 from truckroll_env.reward import RewardWeights
 from truckroll_env.units import DEG, KMH

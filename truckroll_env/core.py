@@ -30,6 +30,7 @@ import numpy as np
 from truckroll_env.dynamics import (  # noqa: F401  (the layout, re-exported for the core's users)
     A_Y,
     N_OUT,
+    N_STATE_OBS,
     N_STATES,
     OUT_FLOWS,
     OUT_FORCES,
@@ -52,6 +53,7 @@ from truckroll_env.dynamics import (  # noqa: F401  (the layout, re-exported for
     action_expansion,
     contact_modes,
     finish_step,
+    observation,
     output_map,
     output_rows,
     step_matrix,
@@ -62,7 +64,6 @@ from truckroll_env.simulation import (
     MAX_TABLE_ENTRIES,
     OBS_BOUND,
     PLANT_OUTPUTS,
-    SENSOR_OBS_NAMES,
     EnvConfig,
     Episode,
     Plant,
@@ -70,7 +71,6 @@ from truckroll_env.simulation import (
     observation_scales,
 )
 
-N_STATE_OBS = N_STATES + 3  # state, steering, its rate, speed: z[:17] over the scales
 _P0, _P1, _P2, _P3 = PRESSURE_INDEX.tolist()
 
 #: per-truck scalars of a step's info, in every consumer (single env, batch, evaluation)
@@ -153,13 +153,6 @@ class TruckBatch:
         self._rows = np.arange(N)
         self._groups_dirty = True
         self._group: Any = None
-        if config.observation == "sensors":
-            # sensor observation = [out (x_next, outputs), z's steering and speed] [idx]
-            source = (*OUT_NAMES, "delta_next", "delta_rate_next", "speed")
-            names = {"delta_f": "delta_next"}
-            self._sensor_index = np.array(
-                [source.index(names.get(n, n)) for n in SENSOR_OBS_NAMES], dtype=np.intp
-            )
         self._weights = config.reward_weights
         self._smax = config.vehicle.susp_roll_max
         self._terminate_on_travel = config.terminate_on_travel_limit
@@ -278,32 +271,29 @@ class TruckBatch:
         idx = self._rows if indices is None else indices
         cfg = self.config
         z = self.z if indices is None else self.z[idx]
-        if cfg.observation == "state":
-            raw = z[:, :N_STATE_OBS]
-        else:
-            if out is None:
-                out = self._outputs_now(idx)
-            raw = np.concatenate([out[:, :N_OUT], z[:, Z_DELTA_NEXT : Z_SPEED + 1]], axis=1)[
-                :, self._sensor_index
-            ]
+        if cfg.observation != "state" and out is None:
+            out = self._outputs_now(idx)
+        extra = []
         if cfg.n_preview:
             k = self.step_count[idx]
             ahead = (k - 1)[:, None] + self._preview_offsets[None, :]
             if ahead.size and ahead.max() >= self._steering.shape[1]:
                 self._extend_tables()
-            raw = np.concatenate([raw, self._steering[idx[:, None], ahead]], axis=1)
+            extra.append(self._steering[idx[:, None], ahead])
         if cfg.n_history:  # the steering of the past samples; straight ahead before the start
             back = self.step_count[idx][:, None] - self._history_offsets[None, :]
             past = self._steering[np.asarray(idx)[:, None], np.maximum(back, 0)]
-            raw = np.concatenate([raw, np.where(back >= 0, past, 0.0)], axis=1)
+            extra.append(np.where(back >= 0, past, 0.0))
         if self._peak_reward:  # the running peak makes the peak reward Markov
-            raw = np.concatenate([raw, self.peak_R[idx, None]], axis=1)
-        obs = raw * self._inv_scales
+            extra.append(self.peak_R[idx, None])
+        noise = None
         if cfg.observation == "sensors" and cfg.sensor_noise > 0:
-            for j, i in enumerate(np.asarray(idx).tolist()):  # each truck's own generator, in order
-                obs[j] += cfg.sensor_noise * self.rngs[i].standard_normal(obs.shape[1])
-        np.minimum(obs, OBS_BOUND, out=obs)
-        np.maximum(obs, -OBS_BOUND, out=obs)
+            n_obs = self.observation_scales.size
+            # each truck's own generator, in order
+            noise = np.array([cfg.sensor_noise * self.rngs[i].standard_normal(n_obs)
+                              for i in np.asarray(idx).tolist()]).reshape(-1, n_obs)  # fmt: skip
+        obs = observation(np, z, out, np.concatenate(extra, axis=1) if extra else None, noise,
+                          self._inv_scales, cfg)  # fmt: skip
         return obs.astype(np.float32)
 
     def _outputs_now(self, idx: np.ndarray) -> np.ndarray:

@@ -32,7 +32,7 @@ from truckroll_env.actuators import ACTUATORS, orifice_flow_excess
 from truckroll_env.arrays import as_array, scatter_rows, to_numpy
 from truckroll_env.hydraulics import EVENT_LEVELS, ModeTables, advance, held_at_start
 from truckroll_env.model import AXLE_MAP, PRESSURE_INDEX, SPOOL_INDEX, STATE_NAMES, zoh
-from truckroll_env.simulation import PLANT_OUTPUTS, EnvConfig, Plant
+from truckroll_env.simulation import OBS_BOUND, PLANT_OUTPUTS, SENSOR_OBS_NAMES, EnvConfig, Plant
 
 N_STATES = len(STATE_NAMES)
 #: the columns of a truck's row ``z``: state, steering next, its rate, speed, steering now, 1, action
@@ -310,6 +310,40 @@ def finish_step(xp: Any, z: Any, out: Any, entries: Callable[[np.ndarray], np.nd
                                   outputs[:, flows.stop :]], 1)  # fmt: skip
     new = xp.concatenate([x1, outputs, out[rows][:, N_OUT:]], 1)
     return scatter_rows(xp, out, rows, new), scatter_rows(xp, relieved, rows, opened)
+
+
+#: the observation's first entries: the state, the steering seen next, its rate, the speed
+N_STATE_OBS = N_STATES + 3
+
+
+def sensor_index() -> np.ndarray:
+    """Where the sensor observation's entries sit in ``[out[:, :N_OUT], z's steering and speed]``."""
+    source = (*OUT_NAMES, "delta_next", "delta_rate_next", "speed")
+    names = {"delta_f": "delta_next"}
+    return np.array([source.index(names.get(n, n)) for n in SENSOR_OBS_NAMES], dtype=np.intp)
+
+
+def observation(xp: Any, z: Any, out: Any, extra: Any, noise: Any, inv_scales: Any,
+                config: EnvConfig) -> Any:  # fmt: skip
+    """The scaled observation: the state or sensor entries, then ``extra`` (the steering preview
+    and history samples and the running peak, as configured, or ``None``), over their scales,
+    plus ``noise`` (or ``None``), clipped to +-``OBS_BOUND``.
+
+    :param z: ``(N, ...)`` the rows after the step (the state next, the steering seen next).
+    :param out: ``(N, width)`` the step's rows (for the sensor observation).
+    """
+    if config.observation == "state":
+        raw = z[:, :N_STATE_OBS]
+    else:
+        both = xp.concatenate([out[:, :N_OUT], z[:, Z_DELTA_NEXT : Z_SPEED + 1]], 1)
+        index = sensor_index()
+        raw = both[:, index if xp is np else as_array(xp, index, z)]
+    if extra is not None:
+        raw = xp.concatenate([raw, extra], 1)
+    obs = raw * inv_scales
+    if noise is not None:
+        obs = obs + noise
+    return xp.clip(obs, -OBS_BOUND, OBS_BOUND)
 
 
 __all__ = ["N_OUT", "N_STATES", "OUT_NAMES", "StepTables", "Z_LAYOUT", "action_expansion",

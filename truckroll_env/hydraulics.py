@@ -70,9 +70,15 @@ def mode_transitions(model: Any, held: tuple[int, ...], offset: np.ndarray | Non
     """
     A, B = model.hydraulic_system(held, offset)
     T = np.empty((levels + 1, N_STATES + N_V, N_STATES))
-    for m in range(levels + 1):
-        Ad, Bd = zoh(A, B, h / 2**m)
-        T[m, :N_STATES], T[m, N_STATES:] = Ad.T, Bd.T
+    # the finest piece by one exponential, each coarser one as the square of the next finer:
+    # Phi(2 t) = Phi(t)^2 for the augmented transition [[Ad, Bd], [0, I]] (exact, and ten
+    # squarings cost less than one exponential)
+    Ad, Bd = zoh(A, B, h / 2**levels)
+    Phi = np.eye(N_STATES + N_V)
+    Phi[:N_STATES, :N_STATES], Phi[:N_STATES, N_STATES:] = Ad, Bd
+    for m in range(levels, -1, -1):
+        T[m] = Phi[:N_STATES].T
+        Phi = Phi @ Phi
     for j, hj in enumerate(held):  # a held pressure stays exactly where it is
         if hj:
             T[:, :, PRESSURE_INDEX[j]] = 0.0
@@ -96,9 +102,11 @@ class ModeTables:
                  builder: Callable[[Hashable], tuple[Any, np.ndarray | None, float]]) -> None:  # fmt: skip
         self.substeps, self.levels, self.builder = int(substeps), int(levels), builder
         self._index: dict[tuple[Hashable, tuple[int, ...]], int] = {}
-        self._T: list[np.ndarray] = []
-        self._D: list[np.ndarray] = []
-        self._stacked: dict[Any, tuple[Any, Any]] = {}
+        self._n = 0
+        # growing buffers (capacity doubled when full): adding a mode copies nothing else
+        self._T = np.empty((8, self.levels + 1, N_STATES + N_V, N_STATES))
+        self._D = np.empty((8, N_STATES + N_V, N_ACT))
+        self._copies: dict[Any, tuple[Any, Any, int]] = {}  # per torch device: its copy, its size
         units = 2**self.levels
         # the coarsest level whose piece fits in r remaining units: levels - floor(log2 r)
         fit = np.zeros(units + 1, dtype=np.int64)
@@ -107,7 +115,7 @@ class ModeTables:
         self.piece = (2 ** (self.levels - np.arange(self.levels + 1))).astype(np.int64)
 
     def __len__(self) -> int:
-        return len(self._T)
+        return self._n
 
     def index(self, plant_key: Hashable, held: tuple[int, ...]) -> int:
         """The mode index of a plant-and-contact key with relief pattern ``held``."""
@@ -116,21 +124,29 @@ class ModeTables:
         if found is None:
             model, offset, dt = self.builder(plant_key)
             T, D = mode_transitions(model, held, offset, dt / self.substeps, self.levels)
-            found = self._index[key] = len(self._T)
-            self._T.append(T)
-            self._D.append(D)
-            self._stacked.clear()
+            if self._n == self._T.shape[0]:
+                self._T = np.concatenate([self._T, np.empty_like(self._T)])
+                self._D = np.concatenate([self._D, np.empty_like(self._D)])
+            found = self._index[key] = self._n
+            self._T[found], self._D[found] = T, D
+            self._n += 1
         return found
 
     def stacked(self, xp: Any, like: Any = None) -> tuple[Any, Any]:
         """``(T, D)`` of every mode, stacked, as arrays of ``xp`` (on ``like``'s device, dtype)."""
-        key = (xp.__name__, getattr(like, "device", None), getattr(like, "dtype", None))
-        found = self._stacked.get(key)
-        if found is None:
-            T, D = np.stack(self._T), np.stack(self._D)
-            found = (T, D) if xp is np else (as_array(xp, T, like), as_array(xp, D, like))
-            self._stacked[key] = found
-        return found
+        n = self._n
+        if xp is np:
+            return self._T[:n], self._D[:n]
+        key = (getattr(like, "device", None), getattr(like, "dtype", None))
+        T, D, size = self._copies.get(key, (None, None, 0))
+        if T is None or T.shape[0] < n:  # a new copy, as large as the buffer
+            T, D, size = as_array(xp, self._T, like), as_array(xp, self._D, like), n
+        elif size < n:  # only the modes added since
+            T[size:n] = as_array(xp, self._T[size:n], like)
+            D[size:n] = as_array(xp, self._D[size:n], like)
+            size = n
+        self._copies[key] = (T, D, size)
+        return T[:n], D[:n]
 
     def lookup(self, plant_keys: list[Hashable], held: Any) -> np.ndarray:
         """The mode index of each truck (numpy ints), from its key (a plant in a contact mode)

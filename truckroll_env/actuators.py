@@ -137,3 +137,101 @@ def orifice_flow_excess(xp: Any, spool: Any, pressure: Any, params: ActuatorPara
     argument = 1.0 - xp.sign(spool) * pressure / params.P_s
     factor = xp.sqrt(xp.where(argument > ORIFICE_FLOOR, argument, ORIFICE_FLOOR + 0.0 * argument))
     return params.K_x * spool * (factor - 1.0)
+
+# ---- the law of one actuator, for plants other than the two-axle truck -------------------------
+
+
+class ESVHLaw:
+    """The linear law of one ESVH actuator in explicit first-order form (SI units).
+
+    With ``e`` the actuator's extension (m, positive when body and axle move apart) and ``i`` its
+    valve current (A)::
+
+        dP' = (-leakage dP + K_x Xv + area e') / compliance
+        Xv' = -spool_rate Xv + spool_gain i
+        force along e = tension_sign * area * dP     (the actuator pulls when dP > 0)
+        F = force_gain dP,   Q_L = flow_spool Xv + flow_pressure dP
+
+    The coefficients are not typed here: :func:`esvh_law` reads them from
+    :meth:`ESVHActuators.assemble` and :meth:`ESVHActuators.output_rows`, the two-axle model's
+    statement of the law (``docs/model.md`` s.2), so every plant built on it shares one statement.
+
+    :param params: the actuator parameters the coefficients were read for.
+    :param coefficients: name -> value, the fields listed above.
+    """
+
+    FIELDS: tuple[str, ...] = (
+        "compliance", "leakage", "K_x", "area", "tension_sign", "spool_rate", "spool_gain",
+        "force_gain", "flow_spool", "flow_pressure",
+    )  # fmt: skip
+
+    def __init__(self, params: ActuatorParams, coefficients: dict[str, float]) -> None:
+        missing = sorted(set(self.FIELDS) - set(coefficients))
+        if missing:
+            raise ValueError(f"ESVHLaw needs {', '.join(missing)}")
+        self.params = params
+        for name in self.FIELDS:
+            value = float(coefficients[name])
+            if not np.isfinite(value):
+                raise ValueError(f"ESVHLaw.{name} must be finite, got {value!r}")
+            setattr(self, name, value)
+
+    def as_dict(self) -> dict[str, float]:
+        """The coefficients by name (SI units)."""
+        return {name: getattr(self, name) for name in self.FIELDS}
+
+    def __repr__(self) -> str:
+        body = ", ".join(f"{k}={v:.6g}" for k, v in self.as_dict().items())
+        return f"ESVHLaw({body})"
+
+
+def esvh_law(params: ActuatorParams) -> ESVHLaw:
+    """The law of one ESVH actuator with ``params``, read from the two-axle assembly.
+
+    :meth:`ESVHActuators.assemble` is applied to an empty descriptor system that holds only the
+    states it writes (the body and axle roll rows are placeholders), and the coefficients of the
+    front-left actuator are read off: ``E[dP, dP]`` is the compliance, ``-A0[dP, dP]`` the
+    leakage, ``A0[dP, Xv]`` the flow gain; the coupling to the body roll rate, divided by the
+    actuator's lever ``sigma l_act`` (its extension per unit of ``phi - phi_u``), is the area;
+    the spool row gives the spool's rate and gain. The force and load-flow outputs come from
+    :meth:`ESVHActuators.output_rows`. The reaction on the axle is checked to be the action's.
+
+    :param params: the actuator parameters.
+    :raises ValueError: if ``params`` is not an :class:`ActuatorParams`.
+    """
+    model = ESVHActuators(params)
+    reserved = {SPRUNG_ROLL_ROW, *AXLE_ROW.values()}
+    names = ("phi_dot", "phi_uf", "phi_ur", *ESVHActuators.state_names)
+    n = len(reserved) + len(names)
+    free = [k for k in range(n) if k not in reserved]
+    index = dict(zip(names, free, strict=True))
+    E, A0 = np.zeros((n, n)), np.zeros((n, n))
+    B02 = np.zeros((n, len(ESVHActuators.input_names)))
+    model.assemble(E, A0, B02, index, -1)  # the consistent variant's reaction sign
+    j = ACTUATORS[0]
+    p, xv, axle = index[f"dP_{j}"], index[f"Xv_{j}"], j[0]
+    lever = ACTUATOR_SIGN[j] * params.l_act  # extension per unit of (phi - phi_u)
+    area = A0[p, index["phi_dot"]] / lever
+    body_force = A0[SPRUNG_ROLL_ROW, p] / lever  # force along the extension per unit dP
+    if not (
+        np.isclose(E[p, index[f"phi_u{axle}"]] / lever, area, rtol=1e-12)
+        and np.isclose(A0[AXLE_ROW[axle], p] / -lever, body_force, rtol=1e-12)
+    ):
+        raise AssertionError("the two-axle actuator rows are not one extension law")
+    recorded = model.output_rows(lambda coeffs, d1=0.0, d2=None: coeffs, B02.shape[1])
+    flow = recorded[f"QL_{j}"]
+    return ESVHLaw(
+        params,
+        {
+            "compliance": E[p, p],
+            "leakage": -A0[p, p],
+            "K_x": A0[p, xv],
+            "area": area,
+            "tension_sign": np.sign(body_force),
+            "spool_rate": -A0[xv, xv] / E[xv, xv],
+            "spool_gain": B02[xv, 0] / E[xv, xv],
+            "force_gain": recorded[f"F_{j}"][f"dP_{j}"],
+            "flow_spool": flow.get(f"Xv_{j}", 0.0),
+            "flow_pressure": flow.get(f"dP_{j}", 0.0),
+        },
+    )

@@ -110,7 +110,10 @@ class Mode:
 
 def _energy(model: RideModel, shape: NDArray[np.complex128]) -> tuple[float, ...]:
     e = np.abs(shape) ** 2 * np.diag(model.M)
-    return tuple(float(v) for v in e / e.sum())
+    total = e.sum()
+    if not total > 0:  # no motion of the DOFs at all (a mode of states added to the model)
+        return tuple(0.0 for _ in e)
+    return tuple(float(v) for v in e / total)
 
 
 def undamped_modes(model: RideModel) -> list[Mode]:
@@ -130,12 +133,15 @@ def undamped_modes(model: RideModel) -> list[Mode]:
     ]
 
 
-def state_modes(model: RideModel) -> list[Mode]:
+def state_modes(model: RideModel, A: NDArray[np.float64] | None = None) -> list[Mode]:
     """First-order (damped) modes of the state matrix, one per complex pair, by ``|lambda|``.
 
     :param model: either form.
+    :param A: a state matrix whose first states are the model's ``[q, v]`` and which may have
+        more (a plant with actuator states, :mod:`truckroll_env.tandem`); default: the model's.
+        The energy fractions are those of the 14 DOFs in each eigenvector.
     """
-    A = model.state_matrices()["A"]
+    A = model.state_matrices()["A"] if A is None else np.asarray(A, float)
     lam, V = np.linalg.eig(A)
     # rigid-body zeros (lateral position and heading of the rolling form) come out of eig as
     # round-off-sized, possibly complex, values: treat them as real zeros

@@ -8,7 +8,9 @@ below the step, 1 above it):
 
 - ``W_k`` (vertical): f3 = f4 = 12.5 Hz, Q4 = 0.63, f5 = 2.37 Hz, Q5 = 0.91, f6 = 3.35 Hz,
   Q6 = 0.91;
-- ``W_d`` (horizontal): f3 = f4 = 2.0 Hz, Q4 = 0.63, no step.
+- ``W_d`` (horizontal): f3 = f4 = 2.0 Hz, Q4 = 0.63, no step;
+- ``W_e`` (rotational, used by :mod:`truckroll_env.tandem` for roll): f3 = f4 = 1.0 Hz,
+  Q4 = 0.63, no step.
 
 Comfort: weighted r.m.s. ``a_w`` per axis at the seat (x, y with ``W_d``, z with ``W_k``,
 multiplying factors 1) and the total value ``a_v = sqrt(a_wx^2 + a_wy^2 + a_wz^2)``. The seat
@@ -42,6 +44,7 @@ __all__ = [
     "weighting",
     "ComfortResult",
     "comfort_frequency_domain",
+    "weighted_rms_frequency_domain",
     "comfort_time_domain",
     "comfort",
 ]
@@ -70,8 +73,20 @@ WEIGHTINGS: dict[str, dict[str, float | None]] = {
         "f6": None,
         "Q6": None,
     },
+    "e": {
+        "f1": 0.4,
+        "f2": 100.0,
+        "f3": 1.0,
+        "f4": 1.0,
+        "Q4": 0.63,
+        "f5": None,
+        "Q5": None,
+        "f6": None,
+        "Q6": None,
+    },
 }
-"""ISO 2631-1 Annex A parameters (Hz) of ``W_k`` and ``W_d``."""
+"""ISO 2631-1 Annex A parameters (Hz) of ``W_k``, ``W_d`` and ``W_e`` (rotational: roll,
+pitch and yaw accelerations in rad/s^2, weighted to rad/s^2)."""
 
 AXIS_WEIGHTING = {"x": "d", "y": "d", "z": "k"}
 
@@ -85,7 +100,7 @@ def _kind(kind: str) -> dict[str, float | None]:
 def weighting_sections(kind: str) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """Analog second-order sections ``(b, a)`` (polynomials in s, rad/s) of a weighting.
 
-    :param kind: ``"k"`` or ``"d"``.
+    :param kind: ``"k"``, ``"d"`` or ``"e"``.
     """
     p = _kind(kind)
     w1, w2 = 2 * np.pi * p["f1"], 2 * np.pi * p["f2"]
@@ -106,7 +121,7 @@ def weighting_sections(kind: str) -> list[tuple[NDArray[np.float64], NDArray[np.
 def weighting(kind: str, f: NDArray[np.float64] | float) -> NDArray[np.complex128]:
     """Complex weighting ``W(j 2 pi f)`` (band-limited, as tabulated in ISO 2631-1).
 
-    :param kind: ``"k"`` (vertical) or ``"d"`` (horizontal).
+    :param kind: ``"k"`` (vertical), ``"d"`` (horizontal) or ``"e"`` (rotational).
     :param f: frequency (Hz).
     """
     s = 2j * np.pi * np.asarray(f, float)
@@ -196,22 +211,64 @@ def comfort_frequency_domain(
     rho = iso8608.check_correlation(correlation)
     iso8608.class_gd0(road_class)
     model = _model(params, U)
+    kinds = [AXIS_WEIGHTING[axis] for axis in "xyz"]
+    out = weighted_rms_frequency_domain(
+        _seat_system(model), model.params, U, road_class, rho, kinds, band=band, n_freq=n_freq
+    )
+    return ComfortResult(*out, method="frequency")
+
+
+def weighted_rms_frequency_domain(
+    system: control.StateSpace,
+    params: TandemTruckParams,
+    speed: float,
+    road_class: str,
+    correlation: float,
+    kinds: list[str],
+    *,
+    band: tuple[float, float] = iso8608.ISO_BAND,
+    n_freq: int = 4000,
+) -> list[float]:
+    """Weighted r.m.s. of each output of a linear system driven by the six wheel paths.
+
+    The road model of :func:`comfort_frequency_domain`: two independent ISO 8608 sources, the
+    left track and an independent one, the right track ``rho L + sqrt(1 - rho^2) I``, each axle
+    delayed by ``x_i / U``; output ``k`` weighted by ``kinds[k]``.
+
+    :param system: inputs the elevations of :data:`~truckroll_env.ride.model.WHEEL_PATHS` (m),
+        outputs in SI units.
+    :param params: the truck (axle positions for the delays).
+    :param speed: forward speed (m/s), positive.
+    :param road_class: ISO 8608 class ``"A"``-``"H"``.
+    :param correlation: left/right correlation ``rho`` in [0, 1].
+    :param kinds: weighting of each output, ``"k"``, ``"d"`` or ``"e"``.
+    :param band: spatial-frequency band of the road (cycle/m).
+    :param n_freq: points of the logarithmic frequency grid.
+    :returns: the weighted r.m.s. of each output (output units).
+    """
+    U = _check_speed(speed)
+    rho = iso8608.check_correlation(correlation)
+    if system.ninputs != 6 or system.noutputs != len(kinds):
+        raise ValueError(
+            f"system must have 6 road inputs and {len(kinds)} outputs, got "
+            f"{system.ninputs} inputs and {system.noutputs} outputs"
+        )
     f = np.geomspace(U * band[0], U * band[1], n_freq)
     w = 2 * np.pi * f
-    resp = control.frequency_response(_seat_system(model), w)
-    H = np.moveaxis(np.asarray(resp.complex), -1, 0)  # (nf, 3 axes, 6 paths)
-    d = road_input_vector(model.params, w, U, "in")  # delays, left = right = 1
+    resp = control.frequency_response(system, w)
+    H = np.moveaxis(np.asarray(resp.complex).reshape(len(kinds), 6, n_freq), -1, 0)
+    d = road_input_vector(params, w, U, "in")  # delays, left = right = 1
     left = d[:, 0::2]  # (nf, 3 axles)
     HL, HR = H[:, :, 0::2], H[:, :, 1::2]
     h_left = np.einsum("fai,fi->fa", HL + rho * HR, left)
     h_ind = np.sqrt(1 - rho**2) * np.einsum("fai,fi->fa", HR, left)
     G = iso8608.psd(f / U, road_class) / U
     out = []
-    for axis, a in zip("xyz", range(3), strict=True):
-        Wf = np.abs(weighting(AXIS_WEIGHTING[axis], f)) ** 2
+    for a, kind in enumerate(kinds):
+        Wf = np.abs(weighting(kind, f)) ** 2
         S = (np.abs(h_left[:, a]) ** 2 + np.abs(h_ind[:, a]) ** 2) * G
         out.append(float(np.sqrt(np.trapezoid(Wf * S, f))))
-    return ComfortResult(*out, method="frequency")
+    return out
 
 
 def _simulate_foh(

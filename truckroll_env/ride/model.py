@@ -396,16 +396,26 @@ class RideModel:
         Rows x, y, z: ``a_x - g theta``, ``a_y + g phi``, ``a_z``. Returns ``(Cy, Dy)`` with
         ``f = Cy x + Dy w``; the seat has no road-rate feedthrough (checked).
         """
-        p = self.params
         sm = self.state_matrices()
-        S = self.bodies["sprung"].G((-p.x_seat, p.y_seat, p.z_seat))
+        S, tilt = self.seat_maps()
         if np.abs(S @ sm["Dacc_wdot"]).max() > 0:
             raise AssertionError("seat acceleration must not feed through the road rate")
-        Rb = self.bodies["sprung"].R
-        tilt = p.g * np.vstack([-Rb[1], Rb[0], np.zeros(self.n)])
         Cy = S @ sm["Cacc"] + tilt @ sm["Cq"]
         Dy = S @ sm["Dacc_w"]
         return Cy, Dy
+
+    def seat_maps(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The driver's seat on the rigid body: ``(S, tilt)``, both 3 x 14 (rows x, y, z).
+
+        ``S q''`` is the seat point's acceleration and ``tilt q`` the gravity components that a
+        body-fixed accelerometer adds to it (``-g theta`` on x, ``+g phi`` on y), so the seat
+        reads ``f = S q'' + tilt q`` (m/s^2).
+        """
+        p = self.params
+        S = self.bodies["sprung"].G((-p.x_seat, p.y_seat, p.z_seat))
+        Rb = self.bodies["sprung"].R
+        tilt = p.g * np.vstack([-Rb[1], Rb[0], np.zeros(self.n)])
+        return S, tilt
 
     def rigid_motion(self, translation: Vec, rotation: Vec) -> NDArray[np.float64]:
         """``q`` of a rigid motion of the whole vehicle about the sprung CG.

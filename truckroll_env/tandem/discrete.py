@@ -37,11 +37,13 @@ from truckroll_env.tandem.plant import (
     ROAD_RATE_NAMES,
     TandemPlant,
 )
+from truckroll_env.tandem.road import RoadTable
 
 __all__ = [
     "HOLDS",
     "DEFAULT_HOLD",
     "DEFAULT_SUBSTEPS",
+    "DEFAULT_LEAD_SECONDS",
     "MAX_SUBSTEPS",
     "road_hold",
     "OutputMap",
@@ -53,6 +55,10 @@ HOLDS: tuple[str, ...] = ("foh", "zoh")
 DEFAULT_HOLD = "foh"
 DEFAULT_SUBSTEPS = 4
 MAX_SUBSTEPS = 50
+#: s of road before ``t = 0`` that an episode settles over (:meth:`DiscreteTandem.settle`):
+#: measured, the closed valves' lightly damped body bounce and pitch (zeta ~0.02) leave the
+#: 12.5 s comfort metric 0.4 % high after 10 s, 1 % after 5 s; the passive truck settles in 3 s
+DEFAULT_LEAD_SECONDS = 10.0
 _ROAD = [DISTURBANCE_NAMES.index(n) for n in ROAD_NAMES]
 _RATE = [DISTURBANCE_NAMES.index(n) for n in ROAD_RATE_NAMES]
 _DELTA = DISTURBANCE_NAMES.index("delta_f")
@@ -297,6 +303,78 @@ class DiscreteTandem:
         if current is not None and self.n_inputs:
             y = y + np.asarray(current, float) @ omap.D_current.T
         return y
+
+    def settle(self, road: RoadTable, lead_steps: int) -> NDArray[np.float64]:
+        """The state at ``t = 0`` after ``lead_steps`` control steps on the road before it, with
+        zero current and no steering (the lead-in is the end of the road's period), from rest.
+
+        What an episode starts from, so that the ride is stationary from its first step.
+
+        :param road: the episode's road (same ``substeps``).
+        :param lead_steps: control steps of lead-in, at least 0.
+        """
+        self._check_road(road)
+        if isinstance(lead_steps, bool) or not isinstance(lead_steps, (int, np.integer)):
+            raise ValueError(f"lead_steps must be an integer, got {lead_steps!r}")
+        if lead_steps < 0:
+            raise ValueError(f"lead_steps must be >= 0, got {lead_steps!r}")
+        x = np.zeros(self.n_states)
+        for knots in road.steps(-int(lead_steps), int(lead_steps)):
+            x = self.step(x, 0.0, None, knots)
+        return x
+
+    def simulate(
+        self,
+        road: RoadTable,
+        steps: int,
+        outputs: Sequence[str] = (),
+        *,
+        x0: NDArray[np.float64] | None = None,
+        steering: NDArray[np.float64] | None = None,
+        currents: NDArray[np.float64] | None = None,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The linear plant over ``steps`` control steps from ``t = 0`` (no relief, no stops).
+
+        :param road: the road (same ``substeps``).
+        :param steps: number of steps.
+        :param outputs: names of outputs recorded after each step.
+        :param x0: state at ``t = 0`` (default rest; see :meth:`settle`).
+        :param steering: steer angle (rad) at the control instants, ``(steps + 1,)``: held over
+            step k, and the output's instant for ``k + 1``; default zero.
+        :param currents: ``(steps, n_inputs)`` held over each step (A); default zero.
+        :returns: the states ``(steps + 1, n)`` and the outputs ``(steps, len(outputs))``.
+        """
+        self._check_road(road)
+        delta = np.zeros(steps + 1) if steering is None else np.asarray(steering, float)
+        if delta.shape != (steps + 1,):
+            raise ValueError(f"steering must have shape {(steps + 1,)}, got {delta.shape}")
+        if currents is not None:
+            currents = np.asarray(currents, float)
+            if currents.shape != (steps, self.n_inputs):
+                raise ValueError(
+                    f"currents must have shape {(steps, self.n_inputs)}, got {currents.shape}"
+                )
+        omap = self.output_map(outputs)
+        X = np.zeros((steps + 1, self.n_states))
+        if x0 is not None:
+            X[0] = x0
+        Y = np.zeros((steps, len(omap.names)))
+        knots = road.steps(0, steps)
+        for k in range(steps):
+            i_k = None if currents is None else currents[k]
+            X[k + 1] = self.step(X[k], delta[k], i_k, knots[k])
+            if omap.names:
+                Y[k] = self.outputs(omap, X[k + 1], delta[k + 1], i_k, knots[k])
+        return X, Y
+
+    def _check_road(self, road: RoadTable) -> None:
+        if not isinstance(road, RoadTable):
+            raise ValueError(f"road must be a RoadTable, got {road!r}")
+        if road.substeps != self.substeps or not np.isclose(road.h, self.h, rtol=1e-12):
+            raise ValueError(
+                f"road has {road.substeps} knots per step of {road.h * road.substeps:g} s, the "
+                f"plant {self.substeps} per {self.dt:g} s"
+            )
 
     def contact(self, contact: Sequence[int]) -> DiscreteTandem:
         """The step of a bump-stop contact mode (:meth:`TandemPlant.bump_stop_contact`), built

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -270,15 +271,35 @@ def main(argv: list[str] | None = None) -> str:
     :param argv: arguments (default: ``sys.argv[1:]``).
     :raises ValueError: on bad arguments or values.
     """
-    args = build_parser().parse_args(argv)
-    text = _VERBS[args.verb](args)
+    return run_verb(build_parser(), _VERBS, argv)
+
+
+def run_verb(
+    parser: argparse.ArgumentParser,
+    verbs: dict[str, Callable[[argparse.Namespace], str]],
+    argv: list[str] | None,
+) -> str:
+    """Parse ``argv``, run the chosen verb, print and return its report (the command lines of
+    :mod:`truckroll_env.ride` and :mod:`truckroll_env.tandem`).
+
+    :param parser: a parser whose subcommand lands in ``args.verb``.
+    :param verbs: verb name -> function of the parsed arguments returning the report.
+    :param argv: arguments (default: ``sys.argv[1:]``).
+    """
+    args = parser.parse_args(argv)
+    text = verbs[args.verb](args)
     print(text)
     return text
 
 
-if __name__ == "__main__":
+def as_script(main_: Callable[[], object]) -> None:
+    """Run ``main_`` as a script: a :class:`ValueError` prints ``error: ...`` and exits 2."""
     try:
-        main()
+        main_()
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
+
+
+if __name__ == "__main__":
+    as_script(main)

@@ -19,11 +19,11 @@ and exit with status 2.
 from __future__ import annotations
 
 import argparse
-import sys
 
 import numpy as np
 
 from truckroll_env.params import GRAVITY
+from truckroll_env.ride.__main__ import _Parser, as_script, run_verb
 from truckroll_env.ride.model import DOF_LABELS
 from truckroll_env.ride.params import TandemTruckParams
 from truckroll_env.tandem.analyses import (
@@ -38,11 +38,6 @@ from truckroll_env.tandem.plant import TandemPlant
 from truckroll_env.tandem.road import class_range
 from truckroll_env.tandem.sizing import bump_stops, reference_lateral_acceleration, size_actuators
 from truckroll_env.units import DEG, kmh_to_ms
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # type: ignore[override]
-        raise ValueError(f"{self.prog}: {message}")
 
 
 def _speed(kmh: float) -> float:
@@ -247,15 +242,8 @@ def main(argv: list[str] | None = None) -> str:
     :param argv: arguments (default ``sys.argv[1:]``).
     :raises ValueError: on bad arguments or values.
     """
-    args = build_parser().parse_args(argv)
-    text = _VERBS[args.verb](args)
-    print(text)
-    return text
+    return run_verb(build_parser(), _VERBS, argv)
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        sys.exit(2)
+    as_script(main)

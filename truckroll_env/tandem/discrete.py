@@ -237,12 +237,7 @@ class DiscreteTandem:
         D_current, D_road, d0 = np.zeros((m, nu)), np.zeros((m, ns + 1, 6)), np.zeros(m)
         filt = self.filters.output_names if self.filters is not None else ()
         plain = [k for k, name in enumerate(names) if name not in filt]
-        unknown = [names[k] for k in plain if names[k] not in self.plant.output_names]
-        if unknown:
-            raise ValueError(
-                f"unknown output {', '.join(map(repr, unknown))}; valid: "
-                f"{', '.join(self.output_names)}"
-            )
+        self.plant.output_rows([names[k] for k in plain])  # raises on an unknown name
         if plain:
             sel = [names[k] for k in plain]
             Cp, D1, D2 = self.plant.output_matrix(sel)

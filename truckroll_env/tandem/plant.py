@@ -273,7 +273,12 @@ class TandemPlant:
         self.pressure_index = np.array([idx[f"dP_{j}"] for j in ACTUATORS[:n_act]], dtype=np.intp)
         self.spool_index = np.array([idx[f"Xv_{j}"] for j in ACTUATORS[:n_act]], dtype=np.intp)
         self.axle_expansion = AXLE_EXPANSION if n_act else np.zeros((0, len(AXLES)))
-        self._outputs = self._define_outputs()
+        outputs = self._define_outputs()
+        self._output_index = {name: k for k, name in enumerate(outputs)}
+        self._C = np.array([r[0] for r in outputs.values()])
+        self._D1 = np.array([r[1] for r in outputs.values()])
+        self._D2 = np.array([r[2] for r in outputs.values()]).reshape(len(outputs), n_act)
+        self._offsets = np.array([self._output_offsets.get(name, 0.0) for name in outputs])
 
     def _actuator_elements(self, truck: TandemTruckParams) -> list[Element]:
         out = []
@@ -429,7 +434,7 @@ class TandemPlant:
     @property
     def output_names(self) -> tuple[str, ...]:
         """Names accepted by :meth:`output_matrix`."""
-        return tuple(self._outputs)
+        return tuple(self._output_index)
 
     def output_matrix(
         self, names: Sequence[str] | str
@@ -450,19 +455,22 @@ class TandemPlant:
         :param names: output names, or one name.
         :raises ValueError: on an unknown name, listing the valid ones.
         """
-        if isinstance(names, str):
-            names = [names]
-        unknown = [name for name in names if name not in self._outputs]
+        rows = self.output_rows(names)
+        return self._C[rows], self._D1[rows], self._D2[rows]
+
+    def output_rows(self, names: Sequence[str] | str) -> NDArray[np.intp]:
+        """Positions of the named outputs in :attr:`output_names`.
+
+        :raises ValueError: on an unknown name, listing the valid ones.
+        """
+        names = [names] if isinstance(names, str) else list(names)
+        unknown = [name for name in names if name not in self._output_index]
         if unknown:
             raise ValueError(
                 f"unknown output {', '.join(map(repr, unknown))}; valid outputs: "
-                f"{', '.join(self._outputs)}"
+                f"{', '.join(self._output_index)}"
             )
-        rows = [self._outputs[name] for name in names]
-        C = np.array([r[0] for r in rows]).reshape(len(rows), self.n_states)
-        D1 = np.array([r[1] for r in rows]).reshape(len(rows), self.n_disturbances)
-        D2 = np.array([r[2] for r in rows]).reshape(len(rows), self.n_inputs)
-        return C, D1, D2
+        return np.array([self._output_index[name] for name in names], dtype=np.intp)
 
     def output_offset(self, names: Sequence[str] | str) -> NDArray[np.float64]:
         """The constant term of the named outputs: zero but for the accelerations of a bump-stop
@@ -470,10 +478,7 @@ class TandemPlant:
 
         :param names: output names (:attr:`output_names`).
         """
-        if isinstance(names, str):
-            names = [names]
-        self.output_matrix(names)  # validates the names
-        return np.array([self._output_offsets.get(name, 0.0) for name in names])
+        return self._offsets[self.output_rows(names)]
 
     # ------------------------------------------------------------------ contact modes
     def bump_stop_contact(self, contact: Sequence[int]) -> tuple[TandemPlant, NDArray[np.float64]]:

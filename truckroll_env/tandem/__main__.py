@@ -25,13 +25,14 @@ import numpy as np
 from truckroll_env.params import GRAVITY
 from truckroll_env.ride.__main__ import _Parser, as_script, run_verb
 from truckroll_env.ride.model import DOF_LABELS
-from truckroll_env.ride.params import TandemTruckParams
+from truckroll_env.ride.params import AXLES, TandemTruckParams
 from truckroll_env.tandem.analyses import (
     hold_study,
     lead_in_study,
     plant_modes,
     ride_reference,
     steady_cornering,
+    steering_response,
 )
 from truckroll_env.tandem.comfort import AXES, comfort_frequency_domain
 from truckroll_env.tandem.plant import TandemPlant
@@ -124,6 +125,20 @@ def cmd_steady(args: argparse.Namespace) -> str:
             L.append(
                 f"{case:38s} {s.roll_gradient * GRAVITY / DEG:7.3f} {R[0]:7.4f} {R[1]:7.4f} "
                 f"{R[2]:7.4f} {s.liftoff_acceleration / GRAVITY:10.4f} {s.first_axle:>5}"
+            )
+    L.append(
+        "sinusoidal steering, bars kept: |phi| / |a_y| (deg/g) and |R_i| / |a_y| (per g) at "
+        "the steering frequency"
+    )
+    names = ["phi", "a_y", *(f"R_{i}" for i in AXLES)]
+    for f in (0.1, 0.25, 0.5, 1.0):
+        for closed in (False, True):
+            plant = TandemPlant(U) if closed else TandemPlant.passive(U)
+            h = np.abs(steering_response(plant, f, names))
+            per_g = h[2:] / h[1] * GRAVITY
+            L.append(
+                f"  {f:4.2f} Hz {'closed valves' if closed else 'passive':>13} "
+                f"{h[0] / h[1] * GRAVITY / DEG:7.3f} " + " ".join(f"{r:7.4f}" for r in per_g)
             )
     return "\n".join(L)
 

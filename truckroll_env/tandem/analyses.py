@@ -30,6 +30,7 @@ __all__ = [
     "plant_modes",
     "SteadyCornering",
     "steady_cornering",
+    "steering_response",
     "comfort_time_domain",
     "HoldRow",
     "hold_study",
@@ -96,6 +97,19 @@ def steady_cornering(plant: TandemPlant) -> SteadyCornering:
         AXLES[first],
         tuple(float(s) for s in g[5:8] / a_y),  # type: ignore[arg-type]
     )
+
+
+def steering_response(
+    plant: TandemPlant, frequency: float, names: Sequence[str]
+) -> NDArray[np.complex128]:
+    """Complex response of the named outputs per rad of sinusoidal steer at ``frequency`` (Hz),
+    zero current (for a plant with actuators: valves closed)."""
+    if not (np.isfinite(frequency) and frequency > 0):
+        raise ValueError(f"frequency must be positive (Hz), got {frequency!r}")
+    C, D1, _ = plant.output_matrix(names)
+    s = 2j * np.pi * frequency
+    x = np.linalg.solve(s * np.eye(plant.n_states) - plant.A, plant.B1[:, 0])
+    return C @ x + D1[:, 0]
 
 
 def comfort_time_domain(

@@ -135,6 +135,9 @@ def test_settle_and_bad_arguments(plant, disc) -> None:
     assert not disc.settle(road, 0).any()
     filtered = DiscreteTandem(plant, 0.02, 4, "foh", WeightingFilters(("z",)))
     assert filtered.n_states == plant.n_states + 8 and "aw_z" in filtered.output_names
+    cached = plant.discretize(0.02, filters=WeightingFilters(("z",)))
+    assert cached is plant.discretize(0.02, 4, "foh", WeightingFilters(("z",)))
+    assert np.array_equal(cached.Ad, filtered.Ad) and cached.substeps == 4
     with pytest.raises(ValueError, match="substeps"):
         DiscreteTandem(plant, 0.02, 0)
     with pytest.raises(ValueError, match="hold"):

@@ -35,6 +35,7 @@ from truckroll_env.tandem.analyses import (
     steering_response,
 )
 from truckroll_env.tandem.comfort import AXES, comfort_frequency_domain
+from truckroll_env.tandem.discrete import check_substeps
 from truckroll_env.tandem.plant import TandemPlant
 from truckroll_env.tandem.road import class_range
 from truckroll_env.tandem.sizing import bump_stops, reference_lateral_acceleration, size_actuators
@@ -173,6 +174,8 @@ def cmd_comfort(args: argparse.Namespace) -> str:
 def cmd_hold(args: argparse.Namespace) -> str:
     """The ``hold`` verb."""
     speeds = [_speed(k) for k in args.speeds_kmh]
+    for n in args.substeps:
+        check_substeps(n)
     if not np.isfinite(args.period) or not 1.0 <= args.period <= 600.0:
         raise ValueError(f"--period must be in [1, 600] s, got {args.period!r}")
     rows = hold_study(

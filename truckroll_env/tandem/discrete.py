@@ -64,7 +64,8 @@ _RATE = [DISTURBANCE_NAMES.index(n) for n in ROAD_RATE_NAMES]
 _DELTA = DISTURBANCE_NAMES.index("delta_f")
 
 
-def _check_substeps(substeps: Any) -> int:
+def check_substeps(substeps: Any) -> int:
+    """``substeps`` as an int in ``[1, MAX_SUBSTEPS]``, else a ``ValueError`` naming it."""
     if (
         isinstance(substeps, bool)
         or not isinstance(substeps, (int, np.integer))
@@ -107,7 +108,7 @@ def road_hold(
     :param hold: ``"foh"`` or ``"zoh"``.
     :returns: ``Ad (n, n)``, ``B_held_d (n, m)``, ``B_road_d (n, substeps + 1, p)``.
     """
-    substeps, hold = _check_substeps(substeps), _check_hold(hold)
+    substeps, hold = check_substeps(substeps), _check_hold(hold)
     n, m, p = A.shape[0], B_held.shape[1], B_road.shape[1]
     if hold == "zoh" and np.abs(B_rate).max(initial=0.0) > 0:
         raise ValueError("a zero-order hold of the road needs a plant without road-rate input")
@@ -188,7 +189,7 @@ class DiscreteTandem:
             raise ValueError(f"filters must be WeightingFilters or None, got {filters!r}")
         self.plant = plant
         self.dt = check_real("dt", dt, *DT_RANGE)
-        self.substeps = _check_substeps(substeps)
+        self.substeps = check_substeps(substeps)
         self.hold = _check_hold(hold)
         self.filters = filters
         self.h = self.dt / self.substeps

@@ -242,3 +242,27 @@ def test_outputs_and_bad_input(active) -> None:
     with pytest.raises(ValueError, match="disturbance"):
         active.dc_gain(["phi"], "wind")
     assert len(WHEEL_PATHS) == 6
+
+
+def test_hydraulic_system_holds_relieved_pressures(active) -> None:
+    """The relief modes of the core's valve step: a held pressure does not move, the others
+    and the extra inflow follow the pressure equation ``c dP' = ... + q``."""
+    A, B = active.hydraulic_system()
+    assert np.array_equal(A, active.A)
+    assert np.array_equal(B[:, :13], active.B1) and np.array_equal(B[:, 13:19], active.B2)
+    assert not B[:, -1].any()
+    p = active.pressure_index
+    law = active.laws[3]
+    assert B[p[3], 19 + 3] == pytest.approx(1.0 / law.compliance)
+    held = (0, 0, 0, 1, 0, -1)
+    Ah, Bh = active.hydraulic_system(held)
+    for k, h in enumerate(held):
+        assert (not Ah[p[k]].any() and not Bh[p[k]].any()) == bool(h)
+    assert np.array_equal(Ah[:28], active.A[:28])  # the body and axles keep feeling them
+    plant, offset = active.bump_stop_contact((0, 1, 0, 0, 0, 0))
+    _, Bc = plant.hydraulic_system()
+    assert np.array_equal(Bc[:, -1], offset)
+    with pytest.raises(ValueError, match="held"):
+        active.hydraulic_system((1, 0, 0, 0))
+    with pytest.raises(ValueError, match="passive"):
+        TandemPlant.passive(U80).hydraulic_system()

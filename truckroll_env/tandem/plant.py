@@ -500,6 +500,48 @@ class TandemPlant:
         plant._build(self.speed, self.truck, self.actuators, self.bars, self.stops, contact)
         return plant, plant.contact_offset.copy()
 
+    def hydraulic_system(
+        self, held: Sequence[int] | None = None, offset: NDArray[np.float64] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(A_h, B_h)`` of ``x' = A_h x + B_h v``, ``v = [d (13), i (6), q (6), 1]``: the plant
+        with some relief valves open and an extra inflow ``q`` (m^3/s) into each actuator, as
+        :meth:`truckroll_env.model.TruckModel.hydraulic_system` for the two-axle truck.
+
+        An actuator with ``held[j] != 0`` keeps its pressure where it is (``dP_j' = 0``, the
+        excess flow leaving through the relief valve; body and axle keep feeling it). ``q`` enters
+        the pressure equation's right-hand side (``c dP' = ... + q``): what a flow law other than
+        the linear one adds (:func:`truckroll_env.actuators.orifice_flow_excess`, with each
+        axle's own ``K_x``). ``offset`` is a constant state derivative (a contact mode's), in the
+        last column; it moves no pressure.
+
+        :param held: per actuator (:data:`ACTUATORS` order) 0, +1 or -1; default all shut.
+        :param offset: the contact mode's offset (default this plant's own, zero when free).
+        :raises ValueError: for the passive plant, or ``held`` not six of -1, 0, +1.
+        """
+        if not self.laws:
+            raise ValueError("the passive plant has no actuators, so no relief valves")
+        n_act = len(self.laws)
+        held = (0,) * n_act if held is None else tuple(held)
+        if len(held) != n_act or any(isinstance(h, bool) or h not in (-1, 0, 1) for h in held):
+            raise ValueError(
+                f"held must be six of -1, 0, +1 ({', '.join(ACTUATORS)}), got {held!r}"
+            )
+        c = self.contact_offset if offset is None else np.asarray(offset, dtype=float)
+        if c.shape != (self.n_states,):
+            raise ValueError(f"offset must have shape ({self.n_states},), got {c.shape}")
+        inflow = np.zeros((self.n_states, n_act))
+        for k, law in enumerate(self.laws):
+            inflow[self.pressure_index[k], k] = 1.0 / law.compliance
+        c = c.copy()
+        c[self.pressure_index] = 0.0
+        A = self.A.copy()
+        B = np.hstack([self.B1, self.B2, inflow, c[:, None]])
+        for k, h in enumerate(held):
+            if h:
+                A[self.pressure_index[k]] = 0.0
+                B[self.pressure_index[k]] = 0.0
+        return A, B
+
     def travel_limits(self) -> NDArray[np.float64]:
         """``travel_max`` (m) of each wheel path's stop, in :data:`TRAVEL_NAMES` order."""
         return np.array([self.stops[int(p[0]) - 1].travel_max for p in WHEEL_PATHS])

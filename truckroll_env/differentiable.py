@@ -146,13 +146,17 @@ class DifferentiableBatch:
             raise ValueError(f"actions must have shape {(self.num_envs, self.config.n_actions)}, "
                              f"got {tuple(actions.shape)}")  # fmt: skip
         k = self.step_count
-        if k + 2 >= self._steering.shape[1]:
-            raise ValueError(f"the episodes end at step {self._steering.shape[1] - 2}")
+        if k + 1 >= self._steering.shape[1]:
+            raise ValueError(f"the episodes' steering ends at step {self._steering.shape[1] - 1}")
         actions = torch.clamp(actions.to(self.dtype), -1.0, 1.0)
         z = self._rows(k, actions)
-        contact = contact_modes(torch, z.detach(), self.config.vehicle.susp_roll_max)
-        contact_np = contact.cpu().numpy()
-        entries = self.tables.entries(self._plants, contact_np)
+        contact = contact_modes(torch, z.detach(), self.config.vehicle.susp_roll_max).cpu().numpy()
+        entries = self._free_entries()
+        touching = np.flatnonzero(contact.any(axis=1))
+        if touching.size:  # on a bump stop: that truck's step is its contact mode's
+            entries = entries.copy()
+            entries[touching] = self.tables.entries([self._plants[i] for i in touching.tolist()],
+                                                    contact[touching])  # fmt: skip
         F, _ = self.tables.stacked(torch, self._like)
         index = torch.as_tensor(entries, device=self.device)
         out = torch.matmul(z[:, None, :], F[index])[:, 0]
@@ -185,6 +189,14 @@ class DifferentiableBatch:
         result["reward_cost"] = terms["cost"]
         result["cost"] = terms["constraint_cost"]
         return result
+
+    def _free_entries(self) -> np.ndarray:
+        """Each truck's entry with both axles off their stops (kept while the tables last)."""
+        if getattr(self, "_free_generation", None) != self.tables.generation:
+            free = np.zeros((self.num_envs, 2), dtype=np.int64)
+            self._free = self.tables.entries(self._plants, free)
+            self._free_generation = self.tables.generation
+        return self._free
 
     def observe(self, z: torch.Tensor | None = None, out: torch.Tensor | None = None) -> torch.Tensor:
         """The trucks' observations as the env's (same layout and scales), as a tensor."""

@@ -197,7 +197,9 @@ class StepTables:
         self._reset()
 
     def _reset(self) -> None:
-        self._index: dict[tuple[Hashable, tuple[int, int]], int] = {}
+        #: counts the fresh starts: an entry index is valid within one generation
+        self.generation = getattr(self, "generation", -1) + 1
+        self._index: dict[tuple[int, tuple[int, int]], int] = {}
         self._entries: list[tuple[Plant, tuple[int, int]]] = []
         self._stacked: dict[Any, tuple[Any, Any]] = {}
         self.modes = ModeTables(self.config.valve_substeps, EVENT_LEVELS, self._mode_source)
@@ -213,7 +215,7 @@ class StepTables:
 
     def entry(self, plant: Plant, contact: tuple[int, int]) -> int:
         """The entry of ``plant`` in ``contact`` (built on first use)."""
-        key = (plant.key, contact)
+        key = (id(plant), contact)  # the entry keeps the plant alive: its id stays its own
         found = self._index.get(key)
         if found is None:
             found = self._index[key] = len(self._entries)

@@ -23,8 +23,13 @@ import argparse  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
-from agents.runs import TRUST_FLAG, positive_int  # noqa: E402
-from agents.training import ALGOS, VEC_ENVS, RunSpec, parse_key_values, train  # noqa: E402
+from agents.learning.formats import TRUST_FLAG  # noqa: E402
+from agents.learning.hyperparams import (  # noqa: E402
+    ALGOS,
+    parse_key_values,
+    positive_int,  # noqa: E402
+)
+from agents.learning.training import VEC_ENVS, RunSpec, train  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-i", "--trained-agent", default=None,
                    help="resume from this model, or a run folder's latest save")  # fmt: skip
     p.add_argument(TRUST_FLAG, action="store_true",
-                   help="resuming may read pickles (old .pkl statistics and buffers, pickled zip "
+                   help="resuming may read pickles (statistics and buffers older runs pickled, pickled zip "
                         "fields): a pickle can run code, so only for checkpoints you trust")  # fmt: skip
     p.add_argument("--device", default="cpu", help="torch device")
     shown = p.add_mutually_exclusive_group()

@@ -3,10 +3,10 @@
 The controllers run through the env (``gymnasium.make("TruckRoll-v0")``), so the physical limits
 apply (current ``|i| <= i_max``, relief pressure ``|dP| <= P_s``, lift-off ends the run):
 
-* ``"zero"``: valves closed, :class:`agents.baselines.ZeroCurrentPolicy`;
-* ``"lqr"``, ``"lqr_ff"``: the LQR baselines of :mod:`agents.lqr` with their default settings.
+* ``"zero"``: valves closed, :class:`agents.controllers.registry.ZeroCurrentPolicy`;
+* ``"lqr"``, ``"lqr_ff"``: the LQR baselines of :mod:`agents.controllers.lqr` with their default settings.
 
-The passive truck (no actuators) comes from :func:`agents.baselines.simulate_passive` on the same
+The passive truck (no actuators) comes from :func:`agents.controllers.passive.simulate_passive` on the same
 manoeuvre. :mod:`agents` is imported inside the functions that need it, never by
 ``truckroll_env`` itself.
 
@@ -36,7 +36,7 @@ from scipy.integrate import cumulative_trapezoid
 from truckroll_env.model import ACTUATORS, TruckModel, simulate
 from truckroll_env.units import DEG, KMH
 
-DEFAULT_AMPLITUDE_DEG = 2.2  # the evaluation suite's DLC (agents/suite.py), front-wheel angle
+DEFAULT_AMPLITUDE_DEG = 2.2  # the evaluation suite's DLC (agents/evaluation/suite.py), front-wheel angle
 DEFAULT_SPEED_KMH = 60.0  # the seed's section 4.2
 DEFAULT_SEED = 0
 POLICIES: tuple[str, ...] = ("zero", "lqr", "lqr_ff")
@@ -136,7 +136,7 @@ def run_env(
     import gymnasium as gym
 
     import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
-    from agents.baselines import make_baseline
+    from agents.controllers.registry import make_baseline
     from truckroll_env.core import rollout
     from truckroll_env.manoeuvres import ONSET, nominal_shape
 
@@ -180,14 +180,14 @@ def run_env(
 def run_passive(
     speed_kmh: float, amplitude_deg: float, dt: float = 0.02, steps: int | None = None
 ) -> DLCRun:
-    """The truck without actuators on the same DLC, via :func:`agents.baselines.simulate_passive`.
+    """The truck without actuators on the same DLC, via :func:`agents.controllers.passive.simulate_passive`.
 
     :param speed_kmh: forward speed (km/h).
     :param amplitude_deg: steering amplitude (deg).
     :param dt: sample time (s), the env's.
     :param steps: steps (default: the env's episode at ``dt``).
     """
-    from agents.baselines import simulate_passive
+    from agents.controllers.passive import simulate_passive
     from truckroll_env.manoeuvres import make_manoeuvre
     from truckroll_env.simulation import episode_steps
 

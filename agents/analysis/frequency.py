@@ -5,7 +5,7 @@ inputs, outputs and states, and its response is computed by :func:`control.frequ
 
 * ``"open"``: zero valve current (valves closed). The current outputs ``i_j`` are then zero
   identically; the actuators act as a stiff, leaking hydraulic anti-roll bar.
-* ``"lqr"``: the state-feedback LQR of :mod:`agents.lqr` at the speed, ``u = -K_phys x``.
+* ``"lqr"``: the state-feedback LQR of :mod:`agents.controllers.lqr` at the speed, ``u = -K_phys x``.
 * ``"lqr_ff"``: the LQR with steering feedforward, ``u = -K_phys x - K_d0 delta_f - K_d1 delta_f'``.
 
 Every system has two inputs, ``delta_f`` (rad) and ``delta_f_rate`` (rad/s), so that the three
@@ -14,7 +14,7 @@ direct term in ``s delta_f`` (an improper transfer from ``delta_f`` alone). The 
 steering angle is the combination ``H(jw) = H_delta(jw) + jw H_rate(jw)``; in the open loop and
 the plain LQR the ``delta_f_rate`` column is zero.
 
-Gains: :func:`agents.lqr.design_lqr` works in scaled coordinates (state / observation scale,
+Gains: :func:`agents.controllers.lqr.design_lqr` works in scaled coordinates (state / observation scale,
 current / ``i_max``) on the 10-state antisymmetric model. In physical units
 ``K_phys = i_max K diag(1 / scales)`` on the 10 states; with ``x10 = P x14`` and the axle currents
 expanded as ``i_fl = -i_f, i_fr = i_f`` (rear alike), ``K14 = S K_phys P``. The discrete gain
@@ -22,7 +22,7 @@ expanded as ``i_fl = -i_f, i_fr = i_f`` (rear alike), ``K14 = S K_phys P``. The 
 fair model of the sampled loop well below the Nyquist frequency ``pi / dt = 157 rad/s``, less so
 towards the top of the 0.1-100 rad/s grid.
 
-:mod:`agents.lqr` is imported inside :func:`lqr_gains` only, so that ``truckroll_env`` itself never
+:mod:`agents.controllers.lqr` is imported inside :func:`lqr_gains` only, so that ``truckroll_env`` itself never
 imports ``agents``.
 """
 
@@ -121,7 +121,7 @@ def lqr_gains(case: str, speed: float, config: sim.EnvConfig | None = None) -> L
     if case == "open":
         return LoopGains(np.zeros((4, 14)), np.zeros((4, 2)))
     # the tool layer closes the loop with the baseline; imported here, never by truckroll_env
-    from agents.lqr import (
+    from agents.controllers.lqr import (
         DEFAULT_FF_MULTIPLIERS,
         DEFAULT_LQR_MULTIPLIERS,
         PROJECTION_10,

@@ -8,15 +8,11 @@ import pytest
 import scipy.signal
 
 import truckroll_env  # noqa: F401 (registers TruckRoll-v0)
-from agents.baselines import (
-    BASELINES,
-    PASSIVE_OUTPUTS,
-    ZeroCurrentPolicy,
-    make_baseline,
-    rollout,
-    simulate_passive,
-)
-from agents.lqr import LQRFeedforwardPolicy, LQRPolicy
+from agents.controllers.lqr import LQRFeedforwardPolicy, LQRPolicy
+from agents.controllers.passive import PASSIVE_OUTPUTS, simulate_passive
+from agents.controllers.policy import ZeroCurrentPolicy
+from agents.controllers.registry import BASELINES, make_baseline
+from agents.evaluation.baselines.cases import rollout
 from tests.conftest import nominal
 from truckroll_env.manoeuvres import make_manoeuvre
 from truckroll_env.model import TruckModel

@@ -20,17 +20,19 @@ import torch
 from stable_baselines3.common.save_util import json_to_data
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from agents import training
-from agents.checkpoint import CheckpointPolicy, latest_save, load_for_training, model_timesteps
-from agents.evaluate import main as evaluate_main
-from agents.runs import (
+from agents.evaluation.__main__ import main as evaluate_main
+from agents.learning import training
+from agents.learning.checkpoint import CheckpointPolicy, load_for_training
+from agents.learning.formats import load_stats, model_timesteps
+from agents.learning.run_folder import (
+    latest_save,
     legacy_replay_buffer_path,
     legacy_vecnormalize_path,
-    load_stats,
     replay_buffer_path,
+    save_model,
     vecnormalize_path,
 )
-from agents.training import RunSpec, train
+from agents.learning.training import RunSpec, train
 
 TINY = {"learning_starts": 50, "buffer_size": 2000, "batch_size": 16,
         "policy_kwargs": "dict(net_arch=[16])"}  # fmt: skip
@@ -343,7 +345,7 @@ def test_a_save_cut_short_keeps_the_old_model_and_resume_falls_back(
 
     monkeypatch.setattr(torch, "save", cut_short)
     with pytest.raises(KeyboardInterrupt):
-        training.save_model(model, final)
+        save_model(model, final)
     monkeypatch.setattr(torch, "save", real_save)
     assert final.read_bytes() == before
     assert sorted(p.name for p in run.iterdir() if p.name.endswith(".tmp")) == []
@@ -362,7 +364,7 @@ def test_a_save_cut_short_keeps_the_old_model_and_resume_falls_back(
 def test_a_run_folder_gives_its_best_or_its_final_model(copy: Path) -> None:
     """``--model best`` (the default) reads ``best_model.zip``, ``--model final`` the model saved
     at the end of training; a folder without a final model, or another choice, is an error."""
-    from agents.checkpoint import resolve
+    from agents.learning.run_folder import resolve
 
     assert CheckpointPolicy(copy).files.model == copy / "best_model.zip"
     assert CheckpointPolicy(copy, model="final").files.model == copy / FINAL

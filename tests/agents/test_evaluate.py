@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.evaluate import evaluate, markdown_table, summarise, write_outputs
-from agents.suite import EVAL_SEED_BASE, EVAL_SUITE, NAMED_CASES, suite
+from agents.evaluation.evaluate import evaluate, markdown_table, summarise, write_outputs
+from agents.evaluation.suite import EVAL_SEED_BASE, EVAL_SUITE, NAMED_CASES, suite
 from truckroll_env.model import PRESSURE_INDEX, TruckModel, simulate
 from truckroll_env.params import ActuatorParams
 from truckroll_env.simulation import episode_steps
@@ -62,7 +62,7 @@ def test_zero_current_metrics_match_the_model(dlc80_results: list) -> None:
 
 
 def test_passive_is_the_truck_without_actuators(dlc80_results: list) -> None:
-    from agents.baselines import simulate_passive
+    from agents.controllers.passive import simulate_passive
     from truckroll_env.manoeuvres import make_manoeuvre
     from truckroll_env.units import DEG
 

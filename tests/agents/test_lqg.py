@@ -12,14 +12,11 @@ import pytest
 import scipy.linalg
 
 import truckroll_env  # noqa: F401 (registers TruckRoll-v0)
-from agents.baselines import make_baseline, rollout
-from agents.lqg import (
-    MEASURED_INDEX,
-    LQGFeedforwardPolicy,
-    measurement_matrix,
-)
-from agents.lqr import LQRFeedforwardPolicy
-from agents.policy import ZeroCurrentPolicy
+from agents.controllers.lqg import MEASURED_INDEX, LQGFeedforwardPolicy, measurement_matrix
+from agents.controllers.lqr import LQRFeedforwardPolicy
+from agents.controllers.policy import ZeroCurrentPolicy
+from agents.controllers.registry import make_baseline
+from agents.evaluation.baselines.cases import rollout
 from tests.conftest import nominal
 from truckroll_env import simulation as sim
 from truckroll_env.model import AXLE_MAP, AXLE_STATE_NAMES

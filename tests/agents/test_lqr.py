@@ -11,19 +11,22 @@ import pytest
 import scipy.linalg
 
 import truckroll_env  # noqa: F401 (registers TruckRoll-v0)
-from agents.baselines import ZeroCurrentPolicy, rollout
-from agents.lqr import (
+from agents.controllers.lqr import (
     PROJECTION_10,
-    TRAINING_DLC_SPEEDS_KMH,
-    TRAINING_SEED_LIMIT,
     LQRFeedforwardPolicy,
     LQRMultipliers,
     LQRPolicy,
     SteeringOscillator,
     design_system,
+)
+from agents.controllers.policy import ZeroCurrentPolicy
+from agents.evaluation.baselines.cases import (
+    TRAINING_DLC_SPEEDS_KMH,
+    TRAINING_SEED_LIMIT,
+    rollout,
     training_cases,
 )
-from agents.suite import EVAL_SUITE
+from agents.evaluation.suite import EVAL_SUITE
 from tests.conftest import nominal
 from truckroll_env import simulation as sim
 from truckroll_env.model import TruckModel
@@ -234,7 +237,7 @@ def test_published_variant_is_stabilised() -> None:
 def test_lqr_reads_only_the_state_part_of_a_previewed_observation() -> None:
     previewed = gym.make("TruckRoll-v0", steering_preview=1.0)
     plain = gym.make("TruckRoll-v0")
-    from agents.lqr import LQRFeedforwardPolicy
+    from agents.controllers.lqr import LQRFeedforwardPolicy
 
     with_preview, without = LQRFeedforwardPolicy(previewed), LQRFeedforwardPolicy(plain)
     obs, _ = previewed.reset(seed=0, options={"manoeuvre": "dlc", "speed_kmh": 80})

@@ -11,16 +11,12 @@ import numpy as np
 import pytest
 
 import truckroll_env  # noqa: F401 (registers TruckRoll-v0)
-from agents.baselines import make_baseline
-from agents.evaluate import evaluate
-from agents.lqr import (
-    DEFAULT_FF_MULTIPLIERS,
-    LQRFeedforwardPolicy,
-    LQRPolicy,
-)
-from agents.lqr_preview import PREVIEW_TAILS, LQRPreviewPolicy, register_map
-from agents.mpc import make_mpc
-from agents.suite import suite
+from agents.controllers.lqr import DEFAULT_FF_MULTIPLIERS, LQRFeedforwardPolicy, LQRPolicy
+from agents.controllers.lqr_preview import PREVIEW_TAILS, LQRPreviewPolicy, register_map
+from agents.controllers.mpc import make_mpc
+from agents.controllers.registry import make_baseline
+from agents.evaluation.evaluate import evaluate
+from agents.evaluation.suite import suite
 from truckroll_env import simulation as sim
 from truckroll_env.units import KMH
 

@@ -10,8 +10,13 @@ import numpy as np
 import pytest
 
 import truckroll_env  # noqa: F401 (registers TruckRoll-v0)
-from agents.lqr import LQRFeedforwardPolicy, LQRMultipliers, LQRPolicy, SteeringOscillator
-from agents.mpc import MPCPolicy, make_mpc
+from agents.controllers.lqr import (
+    LQRFeedforwardPolicy,
+    LQRMultipliers,
+    LQRPolicy,
+    SteeringOscillator,
+)
+from agents.controllers.mpc import MPCPolicy, make_mpc
 from tests.conftest import nominal
 from truckroll_env import simulation as sim
 

@@ -1,4 +1,4 @@
-"""The clairvoyant bound (agents/oracle.py): its laws, on short, coarse episodes.
+"""The clairvoyant bound (agents/bounds/clairvoyant.py): its laws, on short, coarse episodes.
 
 dt = 0.05 s over 5 s (100 steps) keeps every LP under a second while the limits still bind: in the
 80 km/h double lane change of 2.2 deg the relief pressure and the 6 deg travel limit are both
@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
-from agents import oracle
-from agents.oracle import BoundResult, ReplayPolicy, clairvoyant_bound, simulate_actions
+from agents.bounds import __main__ as bounds_cli
+from agents.bounds.clairvoyant import BoundResult, ReplayPolicy, clairvoyant_bound, simulate_actions
+from agents.bounds.relief_clip import relief_clip_bound
 from truckroll_env import simulation as sim
 from truckroll_env.units import DEG
 
@@ -88,11 +89,11 @@ def test_bound_at_or_below_any_feasible_sequence(
 
 @pytest.mark.parametrize("policy_name", ["LQRPolicy", "LQRFeedforwardPolicy"])
 def test_bound_at_or_below_lqr(policy_name: str) -> None:
-    """The LQRs of agents/lqr.py (written alongside; skipped while absent) do not beat the bound."""
-    lqr = pytest.importorskip("agents.lqr")
+    """The LQRs of agents/controllers/lqr.py (written alongside; skipped while absent) do not beat the bound."""
+    lqr = pytest.importorskip("agents.controllers.lqr")
     policy_cls = getattr(lqr, policy_name, None)
     if policy_cls is None:
-        pytest.skip(f"agents.lqr has no {policy_name}")
+        pytest.skip(f"agents.controllers.lqr has no {policy_name}")
     env = gym.make("TruckRoll-v0", dt=DT, max_episode_steps=STEPS)
     policy = policy_cls(env)
     policy.reset()
@@ -281,7 +282,7 @@ def test_replay_rejects_batches_and_bad_modes(bound80: BoundResult) -> None:
 
 
 def test_cli_prints_the_bound_and_zero_current(capsys: pytest.CaptureFixture[str]) -> None:
-    oracle.main(["--manoeuvre", "dlc", "--speed-kmh", "80", "--amplitude-deg", "2.2",
+    bounds_cli.main(["--manoeuvre", "dlc", "--speed-kmh", "80", "--amplitude-deg", "2.2",
                  "--dt", str(DT), "--seconds", "5"])  # fmt: skip
     out = capsys.readouterr().out
     config = sim.EnvConfig(dt=DT)
@@ -292,10 +293,10 @@ def test_cli_prints_the_bound_and_zero_current(capsys: pytest.CaptureFixture[str
     assert f"clairvoyant bound peak |R| {bound.peak:.4f}" in out
     assert f"peak suspension roll {bound.peak_susp_roll / DEG:.2f} deg" in out
     assert "travel limit 6.0 deg" in out
-    oracle.main(["--dt", str(DT), "--seconds", "5", "--no-travel-limit"])
+    bounds_cli.main(["--dt", str(DT), "--seconds", "5", "--no-travel-limit"])
     assert "travel limit none" in capsys.readouterr().out
     with pytest.raises(SystemExit) as exc:
-        oracle.main(["--speed-kmh", "-5"])
+        bounds_cli.main(["--speed-kmh", "-5"])
     assert exc.value.code == 2
     assert math.isfinite(bound.solve_time)
 
@@ -308,7 +309,7 @@ def test_the_env_relief_clip_can_beat_the_lp_bound() -> None:
     episode = _episode(config)
     strict = clairvoyant_bound(episode, config, 30)
     relaxed = clairvoyant_bound(episode, config, 30, relax_relief=True)
-    clip = oracle.relief_clip_bound(episode, config, 30, time_limit=20.0)
+    clip = relief_clip_bound(episode, config, 30, time_limit=20.0)
     assert clip.relief_steps > 0
     assert clip.peak < 0.95 * strict.peak  # about 13 % below
     assert relaxed.peak <= clip.dual_bound + TOL <= clip.peak + 2 * TOL

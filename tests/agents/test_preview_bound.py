@@ -1,4 +1,4 @@
-"""The causal and preview bounds (agents/preview_bound.py): their laws, on short, coarse sets.
+"""The causal and preview bounds (agents/bounds/preview.py): their laws, on short, coarse sets.
 
 dt = 0.05 s over 5 s (100 steps) at 80 km/h, onsets 0.5-1.5 s, as tests/agents/test_oracle.py:
 every LP solves in about a second while the relief and travel limits still bind.
@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 
 import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
-from agents import preview_bound as pb
-from agents.oracle import clairvoyant_bound, simulate_actions
+from agents.bounds import __main__ as bounds_cli
+from agents.bounds import preview as pb
+from agents.bounds import scenarios as sc
+from agents.bounds.clairvoyant import clairvoyant_bound, simulate_actions
 from tests.conftest import nominal
 from truckroll_env import simulation as sim
 
@@ -36,19 +38,19 @@ def config() -> sim.EnvConfig:
 
 @pytest.fixture(scope="module")
 def draw() -> Callable[[int], Any]:
-    return pb.env_draw(SPEED_KMH, nominal_timing=True, dt=DT)  # the tests re-time the draws
+    return sc.env_draw(SPEED_KMH, nominal_timing=True, dt=DT)  # the tests re-time the draws
 
 
 @pytest.fixture(scope="module")
-def mirrored(draw) -> pb.ScenarioSet:
+def mirrored(draw) -> sc.ScenarioSet:
     """Three env draws with random onset and direction, and the mirror image of each (6)."""
-    return pb.draw_scenarios(3, 1, STEPS, draw, onset_range_s=ONSETS, both_directions=True)
+    return sc.draw_scenarios(3, 1, STEPS, draw, onset_range_s=ONSETS, both_directions=True)
 
 
 @pytest.fixture(scope="module")
-def one_way(draw) -> pb.ScenarioSet:
+def one_way(draw) -> sc.ScenarioSet:
     """The same three draws, every one turning positive first."""
-    return pb.draw_scenarios(3, 1, STEPS, draw, onset_range_s=ONSETS, random_direction=False)
+    return sc.draw_scenarios(3, 1, STEPS, draw, onset_range_s=ONSETS, random_direction=False)
 
 
 @pytest.fixture(scope="module")
@@ -101,7 +103,7 @@ def test_infinite_preview_is_mean_of_clairvoyant_bounds(one_way, config) -> None
 def test_single_scenario_every_preview_gives_its_clairvoyant_bound(config) -> None:
     options = {"manoeuvre": "dlc", "speed_kmh": SPEED_KMH, "amplitude_deg": 2.2}
     episode = sim.draw_episode(config, np.random.default_rng(0), options)
-    single = pb.scenario_set([episode], STEPS)
+    single = sc.scenario_set([episode], STEPS)
     clair = clairvoyant_bound(episode, config, STEPS).peak
     for T in (0.0, 1.0, math.inf):
         assert pb.preview_bound(single, config, T).mean_peak == pytest.approx(clair, abs=TOL)
@@ -137,8 +139,8 @@ def test_predictions_replay_on_the_env_plant_and_respect_non_anticipativity(
     # scenarios that have seen the same angles and rates by step k act alike at step k
     for a in range(mirrored.n_scenarios):
         for b in range(a):
-            differ = np.abs(mirrored.steering[a] - mirrored.steering[b]) > pb.EQUAL_TOL
-            differ |= np.abs(mirrored.steering_rate[a] - mirrored.steering_rate[b]) > pb.EQUAL_TOL
+            differ = np.abs(mirrored.steering[a] - mirrored.steering[b]) > sc.EQUAL_TOL
+            differ |= np.abs(mirrored.steering_rate[a] - mirrored.steering_rate[b]) > sc.EQUAL_TOL
             k_split = int(np.argmax(differ)) if differ.any() else STEPS
             assert np.array_equal(result.actions[a, :k_split], result.actions[b, :k_split])
 
@@ -187,16 +189,16 @@ def _run_in_env(env: gym.Env, policy: Any, sources: Any) -> tuple[float, int, in
 
 def test_zero_lqr_lqr_ff_and_mpc_in_the_env_are_at_or_above_the_causal_bound(draw, config) -> None:
     pytest.importorskip("control")
-    from agents.lqr import LQRFeedforwardPolicy, LQRPolicy
+    from agents.controllers.lqr import LQRFeedforwardPolicy, LQRPolicy
 
-    scenarios = pb.draw_scenarios(4, 2, STEPS, draw, onset_range_s=None, random_direction=False)
+    scenarios = sc.draw_scenarios(4, 2, STEPS, draw, onset_range_s=None, random_direction=False)
     assert all(src is not None for src in scenarios.sources)  # the env itself can replay them
     strict = pb.preview_bound(scenarios, config, 0.0).mean_peak
     relaxed = pb.preview_bound(scenarios, config, 0.0, relax_relief=True).mean_peak
     assert relaxed < strict
     env = gym.make("TruckRoll-v0", dt=DT, max_episode_steps=STEPS)
-    from agents.baselines import ZeroCurrentPolicy
-    from agents.mpc import make_mpc
+    from agents.controllers.mpc import make_mpc
+    from agents.controllers.policy import ZeroCurrentPolicy
 
     policies = (ZeroCurrentPolicy, LQRPolicy, LQRFeedforwardPolicy,
                 lambda e: make_mpc(e, preview=False))  # fmt: skip
@@ -214,17 +216,17 @@ def test_zero_lqr_lqr_ff_and_mpc_in_the_env_are_at_or_above_the_causal_bound(dra
 def test_transform_shifts_and_mirrors_exactly(config) -> None:
     options = nominal({"manoeuvre": "dlc", "speed_kmh": SPEED_KMH, "amplitude_deg": 2.2})
     episode = sim.draw_episode(config, np.random.default_rng(0), options)
-    later = pb.transform_episode(episode, 7, -1)
+    later = sc.transform_episode(episode, 7, -1)
     assert np.array_equal(later.steering[7:], -episode.steering[:-7])
     assert np.array_equal(later.steering[:7], np.zeros(7))
     assert np.array_equal(later.steering_rate[7:], -episode.steering_rate[:-7])
-    earlier = pb.transform_episode(episode, -10, 1)  # onset 1 s -> 0.5 s
+    earlier = sc.transform_episode(episode, -10, 1)  # onset 1 s -> 0.5 s
     assert np.array_equal(earlier.steering[:-10], episode.steering[10:])
     assert earlier.steering.size == episode.steering.size
     with pytest.raises(ValueError, match="before t = 0"):
-        pb.transform_episode(episode, -22, 1)  # would cut the first turned sample, step 21
+        sc.transform_episode(episode, -22, 1)  # would cut the first turned sample, step 21
     with pytest.raises(ValueError, match="direction"):
-        pb.transform_episode(episode, 0, 2)
+        sc.transform_episode(episode, 0, 2)
 
 
 def test_bad_inputs_raise_value_errors(mirrored, one_way, config) -> None:
@@ -238,29 +240,29 @@ def test_bad_inputs_raise_value_errors(mirrored, one_way, config) -> None:
         pb.preview_bound(mirrored, sim.EnvConfig(dt=0.02), 0.0)
     other = sim.draw_episode(config, np.random.default_rng(0), {"speed_kmh": 70.0})
     with pytest.raises(ValueError, match="another plant"):
-        pb.scenario_set([mirrored.episodes[0], other], STEPS)
+        sc.scenario_set([mirrored.episodes[0], other], STEPS)
     with pytest.raises(ValueError, match="plant is required"):
-        pb.scenario_set([np.zeros(STEPS)], STEPS)
+        sc.scenario_set([np.zeros(STEPS)], STEPS)
     with pytest.raises(ValueError, match="items"):
-        pb.scenario_set([np.zeros(STEPS - 1)], STEPS, plant=mirrored.plant)
+        sc.scenario_set([np.zeros(STEPS - 1)], STEPS, plant=mirrored.plant)
 
 
 def test_cli_prints_the_table_and_writes_the_figure(tmp_path, capsys, draw, config) -> None:
     argv = ["--preview-s", "0", "inf", "--scenarios", "2", "--seed", "3", "--dt", str(DT),
             "--seconds", "5", "--form", "strict", "--out", str(tmp_path)]  # fmt: skip
-    assert pb.main(argv) == 0
+    assert bounds_cli.preview_main(argv) == 0
     lines = capsys.readouterr().out.splitlines()
     rows = [line.split("|") for line in lines if line.startswith("| 0 ") or line.startswith("| inf")]
     assert (tmp_path / "preview_bound_80.png").stat().st_size > 0
-    env_timed = pb.env_draw(SPEED_KMH, dt=DT)  # the CLI keeps the env's own onsets and directions
-    scenarios = pb.draw_scenarios(2, 3, STEPS, env_timed, both_directions=True)
+    env_timed = sc.env_draw(SPEED_KMH, dt=DT)  # the CLI keeps the env's own onsets and directions
+    scenarios = sc.draw_scenarios(2, 3, STEPS, env_timed, both_directions=True)
     expected = [pb.preview_bound(scenarios, config, T, use_mirror=True) for T in (0.0, math.inf)]
     assert [float(r[2]) for r in rows] == pytest.approx([e.mean_peak for e in expected], abs=1e-4)
     assert rows[1][3].strip() == "1.000"
 
 
 def test_library_is_every_manoeuvre_onset_and_direction() -> None:
-    library = pb.library_scenarios(SPEED_KMH, STEPS, onsets_s=(0.5, 1.0, 1.5), dt=DT)
+    library = sc.library_scenarios(SPEED_KMH, STEPS, onsets_s=(0.5, 1.0, 1.5), dt=DT)
     assert library.n_scenarios == 5 * 3 * 2
     # the causal rate reads a turn from the step after its onset: 0.5, 1.0, 1.5 s at dt 0.05 s
     onset_steps = np.argmax(np.abs(library.steering_rate) > 0, axis=1)
@@ -273,9 +275,9 @@ def test_library_is_every_manoeuvre_onset_and_direction() -> None:
 def test_the_env_replays_every_scenario_and_its_mirror_exactly() -> None:
     """A mirrored env-drawn set keeps a reset for each scenario, so policies run on the very
     scenarios of the bound: the same seed with the other direction fixed is the mirror image."""
-    from agents.evaluate import evaluate_tracks, scenario_cases
+    from agents.evaluation.tracks import evaluate_tracks, scenario_cases
 
-    scenarios = pb.draw_scenarios(2, 10_001, 200, pb.env_draw(80.0), both_directions=True)
+    scenarios = sc.draw_scenarios(2, 10_001, 200, sc.env_draw(80.0), both_directions=True)
     env = gym.make("TruckRoll-v0")
     for s, (seed, options) in enumerate(scenarios.sources):
         env.reset(seed=seed, options=options)
@@ -290,7 +292,7 @@ def test_the_env_replays_every_scenario_and_its_mirror_exactly() -> None:
     assert zero["vs_track_bound"] == pytest.approx(zero["mean_peak_R"] / 0.5)
     assert zero["vs_clairvoyant"] == pytest.approx(zero["mean_peak_R"] / 0.4)
     # both directions of each case score alike at zero current (a symmetric plant)
-    from agents.evaluate import evaluate
+    from agents.evaluation.evaluate import evaluate
 
     peaks = [r.peak_R for r in evaluate(["zero"], cases)]
     np.testing.assert_allclose(peaks[:2], peaks[2:], rtol=1e-9)

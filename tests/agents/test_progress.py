@@ -7,10 +7,10 @@ import io
 
 import pytest
 
-from agents.evaluate import evaluate, progress_wanted
-from agents.evaluate import main as evaluate_main
-from agents.suite import suite
-from agents.training import RunSpec
+from agents.evaluation.__main__ import main as evaluate_main
+from agents.evaluation.evaluate import evaluate, progress_wanted
+from agents.evaluation.suite import suite
+from agents.learning.training import RunSpec
 from train import build_parser
 
 DLC_80 = suite(["dlc_80"])

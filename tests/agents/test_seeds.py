@@ -9,9 +9,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from agents.evaluate import EpisodeResult
-from agents.evaluate import main as evaluate_main
-from agents.seeds import (
+from agents.evaluation.__main__ import main as evaluate_main
+from agents.evaluation.evaluate import EpisodeResult
+from agents.evaluation.seeds import (
     RunInfo,
     bootstrap_seed_scores,
     group_runs,
@@ -199,8 +199,8 @@ def test_report_groups_two_or_more_checkpoints_only(tmp_path: Path, capsys) -> N
 def test_the_per_track_table_pools_a_configurations_seeds(monkeypatch) -> None:
     """--tracks: the seeds of one configuration get a pooled row, mean of the per-seed mean peaks
     with its bootstrap interval, beside each seed's own row and the track's bound."""
-    import agents.checkpoint
-    import agents.evaluate as ev
+    import agents.evaluation.tracks as tracks
+    import agents.learning.checkpoint
 
     class FakeCheckpoint(SimpleNamespace):
         def __init__(self, path: str, trusted: bool = False) -> None:
@@ -214,11 +214,11 @@ def test_the_per_track_table_pools_a_configurations_seeds(monkeypatch) -> None:
         names = [getattr(p, "name", p) for p in policies]
         return [r for n in names for r in episodes_of(n, peaks.get(n, (0.7, 0.7, 0.7)))]
 
-    monkeypatch.setattr(agents.checkpoint, "CheckpointPolicy", FakeCheckpoint)
-    monkeypatch.setattr(ev, "evaluate", fake_evaluate)
+    monkeypatch.setattr(agents.learning.checkpoint, "CheckpointPolicy", FakeCheckpoint)
+    monkeypatch.setattr(tracks, "evaluate", fake_evaluate)
     bounds = {"bounds": [{"preview_s": 0.0, "relax_relief": False, "mean_peak": 0.5},
                          {"preview_s": None, "relax_relief": False, "mean_peak": 0.4}]}  # fmt: skip
-    rows = ev.evaluate_tracks(["s0", "s1", "s2"], [], bounds, baselines={})
+    rows = tracks.evaluate_tracks(["s0", "s1", "s2"], [], bounds, baselines={})
     causal = [r for r in rows if r["track"] == "TruckRoll-v0"]
     pooled = next(r for r in causal if r["policy"].endswith("3 seeds"))
     assert pooled["mean_peak_R"] == pytest.approx(0.75, abs=1e-12)
@@ -226,4 +226,4 @@ def test_the_per_track_table_pools_a_configurations_seeds(monkeypatch) -> None:
     assert 0.7 - 1e-12 <= low < 0.75 < high <= 0.8 + 1e-12
     assert pooled["vs_track_bound_relief_shut"] == pytest.approx(0.75 / 0.5)
     assert {r["policy"] for r in causal} >= {"s0", "s1", "s2"}
-    assert "0.750 [" in ev.tracks_table(rows)
+    assert "0.750 [" in tracks.tracks_table(rows)

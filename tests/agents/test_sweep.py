@@ -1,4 +1,4 @@
-"""python -m agents.sweep: workers sharing one study, the storage forms, pruning, the objective."""
+"""python -m agents.learning.sweep: workers sharing one study, the storage forms, pruning, the objective."""
 
 from __future__ import annotations
 
@@ -15,8 +15,14 @@ import pytest
 from optuna.distributions import FloatDistribution
 from optuna.trial import TrialState
 
-from agents import sweep
-from agents.suite import EVAL_SUITE
+from agents.evaluation.suite import EVAL_SUITE
+from agents.learning.sweep import __main__ as sweep_cli
+from agents.learning.sweep import config as sweep_config
+from agents.learning.sweep import objective as sweep_objective
+from agents.learning.sweep import pruning as sweep_pruning
+from agents.learning.sweep import space as sweep_space
+from agents.learning.sweep import storage as sweep_storage
+from agents.learning.sweep import study as sweep_study
 
 ROOT = Path(__file__).resolve().parents[2]
 #: tiny budgets: PPO, 2 trucks, rollouts of 64 steps, an evaluation every 64 steps
@@ -27,7 +33,7 @@ TINY = ["--algo", "ppo", "-n", "128", "--n-envs", "2", "--hyperparams", "n_steps
 
 def two_workers(tmp: Path, study: str, *flags: str) -> tuple[optuna.Study, list[str]]:
     """Start two workers of the same command at once, wait for both; the study and their output."""
-    command = [sys.executable, "-m", "agents.sweep", "--study", study, "-f", str(tmp), *TINY,
+    command = [sys.executable, "-m", "agents.learning.sweep", "--study", study, "-f", str(tmp), *TINY,
                *flags]  # fmt: skip
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
     workers = [subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.PIPE,
@@ -35,7 +41,7 @@ def two_workers(tmp: Path, study: str, *flags: str) -> tuple[optuna.Study, list[
     outputs = [w.communicate(timeout=240)[0] for w in workers]
     for w, out in zip(workers, outputs, strict=True):
         assert w.returncode == 0, out
-    storage = sweep.open_storage(sweep.parse_storage(None, tmp, study))
+    storage = sweep_storage.open_storage(sweep_storage.parse_storage(None, tmp, study))
     return optuna.load_study(study_name=study, storage=storage), outputs
 
 
@@ -86,55 +92,55 @@ def test_two_workers_run_every_seed_once(seeds_study: optuna.Study) -> None:
 
 
 def test_objective_is_what_evaluate_reports_on_the_validation_seeds(seeds_study: optuna.Study) -> None:
-    from agents.checkpoint import CheckpointPolicy
-    from agents.evaluate import evaluate, summarise
-    from agents.runs import read_config
+    from agents.evaluation.evaluate import evaluate, summarise
+    from agents.learning.checkpoint import CheckpointPolicy
+    from agents.learning.formats import read_config
 
     trial = min(seeds_study.get_trials(), key=lambda t: t.number)
     run = trial.user_attrs["run"]
     env_kwargs = read_config(Path(run) / "config.yml")["env_kwargs"]
     policy = CheckpointPolicy(run, env_kwargs=env_kwargs)
-    rows = summarise(evaluate([policy], sweep.validation_cases(1)))
+    rows = summarise(evaluate([policy], sweep_objective.validation_cases(1)))
     assert abs(trial.value - rows[0]["mean_peak_R"]) < 1e-12
     assert trial.user_attrs["objective"] == trial.value
     # and on more episodes, the mean over them
-    three = evaluate([policy], sweep.validation_cases(3))
-    assert sweep.validation_objective(run, 3) == pytest.approx(np.mean([r.peak_R for r in three]),
+    three = evaluate([policy], sweep_objective.validation_cases(3))
+    assert sweep_objective.validation_objective(run, 3) == pytest.approx(np.mean([r.peak_R for r in three]),
                                                                abs=1e-12)  # fmt: skip
 
 
 def test_validation_seeds_are_neither_the_suites_nor_trainings() -> None:
-    validation = {c.seed for c in sweep.validation_cases(sweep.MAX_VALIDATION_EPISODES)}
-    assert len(validation) == sweep.MAX_VALIDATION_EPISODES
+    validation = {c.seed for c in sweep_objective.validation_cases(sweep_objective.MAX_VALIDATION_EPISODES)}
+    assert len(validation) == sweep_objective.MAX_VALIDATION_EPISODES
     assert not validation & {c.seed for c in EVAL_SUITE}
-    assert not any(c.options for c in sweep.validation_cases(5))  # the env's own distribution
+    assert not any(c.options for c in sweep_objective.validation_cases(5))  # the env's own distribution
     for seed in (0, 1, 2, 3, 4, 3_999 - 16):
-        assert not validation & sweep.training_seeds(seed, 16)
+        assert not validation & sweep_objective.training_seeds(seed, 16)
     # seed 4000's evaluation env during training would be validation episode 0
-    assert 9_000 in sweep.training_seeds(4_000, 2)
-    with pytest.raises(sweep.SweepError, match="--seeds 4000"):
-        sweep.check_validation_seeds([0, 4_000], 2, 20)
-    with pytest.raises(sweep.SweepError, match="--val-episodes"):
-        sweep.validation_cases(sweep.MAX_VALIDATION_EPISODES + 1)
+    assert 9_000 in sweep_objective.training_seeds(4_000, 2)
+    with pytest.raises(sweep_config.SweepError, match="--seeds 4000"):
+        sweep_objective.check_validation_seeds([0, 4_000], 2, 20)
+    with pytest.raises(sweep_config.SweepError, match="--val-episodes"):
+        sweep_objective.validation_cases(sweep_objective.MAX_VALIDATION_EPISODES + 1)
 
 
 def test_storage_forms(tmp_path: Path) -> None:
-    default = sweep.parse_storage(None, tmp_path, "study1")
-    assert default == sweep.StorageSpec("sqlite", f"sqlite:///{tmp_path.resolve()}/study1.db")
-    assert sweep.parse_storage(str(tmp_path / "a.db"), "logs", "s").target == \
+    default = sweep_storage.parse_storage(None, tmp_path, "study1")
+    assert default == sweep_storage.StorageSpec("sqlite", f"sqlite:///{tmp_path.resolve()}/study1.db")
+    assert sweep_storage.parse_storage(str(tmp_path / "a.db"), "logs", "s").target == \
         f"sqlite:///{tmp_path.resolve()}/a.db"  # fmt: skip
     for suffix in (".log", ".jsonl"):
-        spec = sweep.parse_storage(str(tmp_path / f"j{suffix}"), "logs", "s")
-        assert spec == sweep.StorageSpec("journal", str(tmp_path.resolve() / f"j{suffix}"))
+        spec = sweep_storage.parse_storage(str(tmp_path / f"j{suffix}"), "logs", "s")
+        assert spec == sweep_storage.StorageSpec("journal", str(tmp_path.resolve() / f"j{suffix}"))
     url = "postgresql://user:secret@db.example:5432/sweeps"
-    spec = sweep.parse_storage(url, "logs", "s")
-    assert spec == sweep.StorageSpec("url", url)
+    spec = sweep_storage.parse_storage(url, "logs", "s")
+    assert spec == sweep_storage.StorageSpec("url", url)
     assert "secret" not in spec.shown and "user:***@db.example" in spec.shown
-    journal = sweep.open_storage(sweep.parse_storage(str(tmp_path / "j.log"), "logs", "s"))
+    journal = sweep_storage.open_storage(sweep_storage.parse_storage(str(tmp_path / "j.log"), "logs", "s"))
     assert isinstance(journal, optuna.storages.JournalStorage)
-    sqlite = sweep.open_storage(default)
+    sqlite = sweep_storage.open_storage(default)
     assert isinstance(sqlite, optuna.storages.RDBStorage)
-    assert sqlite.get_heartbeat_interval() == sweep.HEARTBEAT_INTERVAL_S
+    assert sqlite.get_heartbeat_interval() == sweep_storage.HEARTBEAT_INTERVAL_S
 
 
 @pytest.mark.parametrize("text, match", [
@@ -144,19 +150,19 @@ def test_storage_forms(tmp_path: Path) -> None:
     ("postgresql://user:pw@host:notaport/db", "not a database URL"),
 ])  # fmt: skip
 def test_bad_storage_is_refused(text: str, match: str) -> None:
-    with pytest.raises(sweep.SweepError, match=match):
-        sweep.parse_storage(text, "logs", "s")
+    with pytest.raises(sweep_config.SweepError, match=match):
+        sweep_storage.parse_storage(text, "logs", "s")
 
 
 def test_unreachable_storage_is_refused_without_its_password(tmp_path: Path) -> None:
-    with pytest.raises(sweep.SweepError, match="cannot open") as info:
-        sweep.open_storage(sweep.StorageSpec("url", "postgresql://u:secret@127.0.0.1:1/db"),
+    with pytest.raises(sweep_config.SweepError, match="cannot open") as info:
+        sweep_storage.open_storage(sweep_storage.StorageSpec("url", "postgresql://u:secret@127.0.0.1:1/db"),
                            attempts=1)  # fmt: skip
     assert "secret" not in str(info.value)
     not_a_db = tmp_path / "x.db"
     not_a_db.write_text("not a database")
-    with pytest.raises(sweep.SweepError, match="cannot open"):
-        sweep.open_storage(sweep.parse_storage(str(not_a_db), "logs", "s"), attempts=1)
+    with pytest.raises(sweep_config.SweepError, match="cannot open"):
+        sweep_storage.open_storage(sweep_storage.parse_storage(str(not_a_db), "logs", "s"), attempts=1)
 
 
 @pytest.mark.parametrize("flags, message", [
@@ -176,7 +182,7 @@ def test_bad_input_exits_2_naming_the_flag(
 ) -> None:
     argv = ["--study", "s", "-f", str(tmp_path), *flags]
     try:
-        code = sweep.main(argv)
+        code = sweep_cli.main(argv)
     except SystemExit as exc:  # argparse's own checks
         code = exc.code
     assert code == 2
@@ -185,22 +191,22 @@ def test_bad_input_exits_2_naming_the_flag(
 
 
 def test_a_joining_worker_with_another_plan_is_refused(tmp_path: Path) -> None:
-    config = sweep.SweepConfig(algo="ppo", env_id="TruckRoll-v0", study="s", seeds=[0, 1])
-    storage = sweep.open_storage(sweep.parse_storage(None, tmp_path, "s"))
-    study = sweep.join_study(storage, config)
+    config = sweep_config.SweepConfig(algo="ppo", env_id="TruckRoll-v0", study="s", seeds=[0, 1])
+    storage = sweep_storage.open_storage(sweep_storage.parse_storage(None, tmp_path, "s"))
+    study = sweep_study.join_study(storage, config)
     assert [t.user_attrs["seed"] for t in study.get_trials()] == [0, 1]
     assert all(t.state == TrialState.WAITING for t in study.get_trials())
-    other = sweep.SweepConfig(algo="ppo", env_id="TruckRoll-v0", study="s", seeds=[0, 1, 2])
-    with pytest.raises(sweep.SweepError, match=r"--seeds \[0, 1, 2\] differs"):
-        sweep.join_study(storage, other)
+    other = sweep_config.SweepConfig(algo="ppo", env_id="TruckRoll-v0", study="s", seeds=[0, 1, 2])
+    with pytest.raises(sweep_config.SweepError, match=r"--seeds \[0, 1, 2\] differs"):
+        sweep_study.join_study(storage, other)
     # a trial that failed is planned again when a worker joins; the others are not
-    trial_id = sweep.claim_waiting_trial(storage, "s")
+    trial_id = sweep_study.claim_waiting_trial(storage, "s")
     study.tell(optuna.Trial(study, trial_id), state=TrialState.FAIL)
-    sweep.join_study(storage, config)
+    sweep_study.join_study(storage, config)
     waiting = [t for t in study.get_trials() if t.state == TrialState.WAITING]
     assert sorted(t.user_attrs["seed"] for t in waiting) == [0, 1]
     # the queue gives each waiting trial once, then nothing (no trial is created)
-    claimed = [sweep.claim_waiting_trial(storage, "s") for _ in range(3)]
+    claimed = [sweep_study.claim_waiting_trial(storage, "s") for _ in range(3)]
     assert claimed[2] is None and len(set(claimed[:2])) == 2
 
 
@@ -210,24 +216,24 @@ def test_a_second_trial_of_a_seed_is_skipped() -> None:
     for seed in (0, 1, 0):
         study.enqueue_trial({}, user_attrs={"seed": seed})
     first, second, again = study.get_trials()
-    assert sweep.skip_reason(again, study.get_trials(), plan) == "seed 0 is trial 0's"
-    assert sweep.skip_reason(first, study.get_trials(), plan) == ""
-    assert sweep.skip_reason(second, study.get_trials(), plan) == ""
+    assert sweep_study.skip_reason(again, study.get_trials(), plan) == "seed 0 is trial 0's"
+    assert sweep_study.skip_reason(first, study.get_trials(), plan) == ""
+    assert sweep_study.skip_reason(second, study.get_trials(), plan) == ""
     search = {"search": True, "seeds": [0], "n_trials": 2}
-    assert sweep.skip_reason(again, study.get_trials(), search) == "the study's 2 trials are taken"
+    assert sweep_study.skip_reason(again, study.get_trials(), search) == "the study's 2 trials are taken"
 
 
 def test_the_median_pruner_stops_a_curve_worse_than_the_median() -> None:
     eval_freq = 100
-    study = optuna.create_study(pruner=sweep.make_pruner("median", eval_freq))
+    study = optuna.create_study(pruner=sweep_pruning.make_pruner("median", eval_freq))
     dist = {"x": FloatDistribution(0.0, 1.0)}
-    for k in range(sweep.PRUNER_STARTUP_TRIALS):  # three finished curves: 0.8, 0.7 at each step
+    for k in range(sweep_pruning.PRUNER_STARTUP_TRIALS):  # three finished curves: 0.8, 0.7 at each step
         study.add_trial(optuna.trial.create_trial(
             params={"x": 0.5}, distributions=dist, value=0.6,
             intermediate_values={100: 0.8 + 0.01 * k, 200: 0.7 + 0.01 * k}))  # fmt: skip
 
     def evaluation(trial: optuna.Trial, step: int, peak: float, total: int = 1000) -> bool:
-        callback = sweep.PruneOnEvaluation(trial)
+        callback = sweep_pruning.PruneOnEvaluation(trial)
         callback.parent = SimpleNamespace(last_mean_peak_R=peak, num_timesteps=step,
                                           last_mean_reward=0.0, eval_freq=eval_freq)  # fmt: skip
         callback.model = SimpleNamespace(_total_timesteps=total, n_envs=1)
@@ -251,20 +257,20 @@ def test_search_space_sample_and_its_train_command() -> None:
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=3))
     trial = study.ask()
     base = {"policy_kwargs": "dict(net_arch=[64, 64], log_std_init=-1.0)", "n_steps": 256}
-    params = sweep.sample_hyperparams(trial, "ppo", 2, base, fixed={"gamma": 0.9})
+    params = sweep_space.sample_hyperparams(trial, "ppo", 2, base, fixed={"gamma": 0.9})
     assert "gamma" not in params and "gamma" not in trial.params
     assert params["batch_size"] <= params["n_steps"] * 2
-    from agents.runs import parse_key_values, policy_kwargs_from
+    from agents.learning.hyperparams import parse_key_values, policy_kwargs_from
 
     kwargs = policy_kwargs_from(params["policy_kwargs"])
     assert kwargs["log_std_init"] == -1.0
-    assert kwargs["net_arch"] == sweep.NET_ARCHS[trial.params["net_arch"]]
+    assert kwargs["net_arch"] == sweep_space.NET_ARCHS[trial.params["net_arch"]]
     import shlex
 
-    flag = shlex.split(sweep.hyperparams_flag(params))
+    flag = shlex.split(sweep_space.hyperparams_flag(params))
     assert flag[0] == "--hyperparams"
     assert parse_key_values(flag[1:], "--hyperparams") == params  # train.py reads it back
-    sac = sweep.sample_hyperparams(optuna.create_study().ask(), "sac", 1)
+    sac = sweep_space.sample_hyperparams(optuna.create_study().ask(), "sac", 1)
     assert sac["gradient_steps"] == sac["train_freq"]
 
 
@@ -272,12 +278,12 @@ def test_search_space_sample_and_its_train_command() -> None:
 def test_a_dead_workers_trial_is_queued_again(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import time
 
-    monkeypatch.setattr(sweep, "HEARTBEAT_INTERVAL_S", 1)
-    monkeypatch.setattr(sweep, "GRACE_PERIOD_S", 1)
-    config = sweep.SweepConfig(algo="ppo", env_id="TruckRoll-v0", study="s", seeds=[7])
-    storage = sweep.open_storage(sweep.parse_storage(None, tmp_path, "s"))
-    study = sweep.join_study(storage, config)
-    trial_id = sweep.claim_waiting_trial(storage, "s")
+    monkeypatch.setattr(sweep_storage, "HEARTBEAT_INTERVAL_S", 1)
+    monkeypatch.setattr(sweep_storage, "GRACE_PERIOD_S", 1)
+    config = sweep_config.SweepConfig(algo="ppo", env_id="TruckRoll-v0", study="s", seeds=[7])
+    storage = sweep_storage.open_storage(sweep_storage.parse_storage(None, tmp_path, "s"))
+    study = sweep_study.join_study(storage, config)
+    trial_id = sweep_study.claim_waiting_trial(storage, "s")
     storage.record_heartbeat(trial_id)  # one beat, then the worker "dies"
     time.sleep(2.5)
     optuna.storages.fail_stale_trials(study)
@@ -285,4 +291,4 @@ def test_a_dead_workers_trial_is_queued_again(tmp_path: Path, monkeypatch: pytes
     assert states == [TrialState.FAIL, TrialState.WAITING]
     retry = study.get_trials()[1]
     assert retry.user_attrs["seed"] == 7
-    assert sweep.skip_reason(retry, study.get_trials(), study.user_attrs[sweep.PLAN_KEY]) == ""
+    assert sweep_study.skip_reason(retry, study.get_trials(), study.user_attrs[sweep_study.PLAN_KEY]) == ""

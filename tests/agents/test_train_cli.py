@@ -12,11 +12,11 @@ from pathlib import Path
 
 import pytest
 
-from agents import training
-from agents.checkpoint import model_timesteps
-from agents.evaluate import main as evaluate_main
-from agents.runs import replay_buffer_path, vecnormalize_path
-from agents.training import RunSpec, next_run_folder
+from agents.evaluation.__main__ import main as evaluate_main
+from agents.learning import training
+from agents.learning.formats import model_timesteps
+from agents.learning.run_folder import next_run_folder, replay_buffer_path, vecnormalize_path
+from agents.learning.training import RunSpec
 from train import main as train_main
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -97,7 +97,7 @@ def test_racing_starts_never_share_a_folder(tmp_path: Path, monkeypatch) -> None
 
 SIGTERM_AT_200 = """
 import os, signal, sys
-from agents import training
+from agents.learning import training
 from train import main
 
 step = training.RolloverMetrics._on_step
@@ -137,19 +137,23 @@ def test_evaluation_plots_only_the_cases_that_ran(tmp_path: Path, capsys) -> Non
 
 
 def test_modules_import_in_one_direction() -> None:
-    """training -> evaluate -> checkpoint -> runs, and never back."""
+    """training -> evaluation -> checkpoint -> run folder -> formats, and never back."""
     code = """
 import sys
 def loaded(*names):
     return [n for n in names if n in sys.modules]
-import agents.runs
-assert loaded("agents.checkpoint", "agents.training", "agents.evaluate") == [], "runs"
-import agents.checkpoint
-assert loaded("agents.training", "agents.evaluate") == [], "checkpoint"
-import agents.evaluate
-assert loaded("agents.training") == [], "evaluate"
+import agents.learning.formats
+assert loaded("agents.learning.run_folder", "agents.learning.checkpoint",
+              "agents.learning.training", "agents.evaluation.evaluate") == [], "formats"
+import agents.learning.run_folder
+assert loaded("agents.learning.checkpoint", "agents.learning.training",
+              "agents.evaluation.evaluate") == [], "run folder"
+import agents.learning.checkpoint
+assert loaded("agents.learning.training", "agents.evaluation.evaluate") == [], "checkpoint"
+import agents.evaluation.evaluate
+assert loaded("agents.learning.training") == [], "evaluate"
 """
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                           env={**os.environ, "OPENBLAS_NUM_THREADS": "1"}, check=False)  # fmt: skip
     assert done.returncode == 0, done.stderr
-    assert training.evaluate_paths.__module__ == "agents.evaluate"
+    assert training.evaluate_paths.__module__ == "agents.evaluation.evaluate"

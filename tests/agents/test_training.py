@@ -10,19 +10,13 @@ import numpy as np
 import pytest
 import yaml
 
-from agents import training
-from agents.checkpoint import CheckpointPolicy, model_timesteps
-from agents.evaluate import main as evaluate_main
-from agents.runs import load_replay_buffer, load_stats
-from agents.training import (
-    RunSpec,
-    load_hyperparams,
-    next_run_folder,
-    parse_key_values,
-    replay_buffer_path,
-    train,
-    vecnormalize_path,
-)
+from agents.evaluation.__main__ import main as evaluate_main
+from agents.learning import training
+from agents.learning.checkpoint import CheckpointPolicy
+from agents.learning.formats import load_replay_buffer, load_stats, model_timesteps
+from agents.learning.hyperparams import load_hyperparams, parse_key_values, policy_kwargs_from
+from agents.learning.run_folder import next_run_folder, replay_buffer_path, vecnormalize_path
+from agents.learning.training import RunSpec, train
 
 TINY = {"learning_starts": 100, "buffer_size": 5000, "batch_size": 32}
 
@@ -59,8 +53,8 @@ def test_hyperparameters_come_from_the_env_block_then_default() -> None:
     with pytest.raises(ValueError, match="unknown algo 'dqn'; valid: sac, td3, ppo, a2c, ddpg"):
         RunSpec(algo="dqn")
     with pytest.raises(ValueError, match="cannot read policy_kwargs"):
-        training._policy_kwargs("dict(net_arch=open('x'))")
-    assert training._policy_kwargs("dict(net_arch=[64, 64])") == {"net_arch": [64, 64]}
+        policy_kwargs_from("dict(net_arch=open('x'))")
+    assert policy_kwargs_from("dict(net_arch=[64, 64])") == {"net_arch": [64, 64]}
 
 
 def test_run_folders_are_numbered(tmp_path: Path) -> None:

@@ -1,4 +1,4 @@
-"""agents.watch: the GIF and MP4 hold the expected frames at the expected size, a checkpoint is
+"""agents.evaluation.watch: the GIF and MP4 hold the expected frames at the expected size, a checkpoint is
 watched beside a baseline, and bad policies, cases and options are errors (exit 2)."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from agents import watch
-from agents.watch import (
+from agents.evaluation import watch
+from agents.evaluation.watch import (
     DIVIDER_PX,
     compose,
     load_policies,
@@ -131,7 +131,7 @@ def test_human_without_a_display_is_a_clear_error(monkeypatch, capsys) -> None:
 
 
 def test_a_checkpoint_is_watched_beside_a_baseline(tmp_path: Path) -> None:
-    from agents.training import RunSpec, train
+    from agents.learning.training import RunSpec, train
 
     tiny = {"learning_starts": 20, "buffer_size": 500, "batch_size": 8,
             "policy_kwargs": "dict(net_arch=[8])"}  # fmt: skip
@@ -145,7 +145,7 @@ def test_a_checkpoint_is_watched_beside_a_baseline(tmp_path: Path) -> None:
 
 
 def test_a_lift_off_is_shown_and_held() -> None:
-    # dlc_90 lifts a wheel of the zero-current truck (agents.suite); LQR-FF keeps it down
+    # dlc_90 lifts a wheel of the zero-current truck (agents.evaluation.suite); LQR-FF keeps it down
     lqr, zero = load_policies(["lqr_ff", "zero"])
     ep = make_episode("dlc_90")
     alone = record([zero], ep, every=25, scale=0.2)

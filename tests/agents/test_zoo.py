@@ -18,17 +18,18 @@ import pytest
 import yaml
 from stable_baselines3.common.vec_env import VecNormalize
 
-from agents.baselines import make_baseline
-from agents.checkpoint import CheckpointPolicy, resolve
-from agents.residual import WRAPPER_PATH, ResidualWrapper, combine
-from agents.runs import (
+from agents.controllers.registry import make_baseline
+from agents.learning.checkpoint import CheckpointPolicy
+from agents.learning.formats import load_stats, read_zoo_yaml
+from agents.learning.hyperparams import (
     RESIDUAL_WRAPPER,
     env_wrapper_from_residual,
-    load_stats,
-    read_zoo_yaml,
+    load_hyperparams,
     residual_from_env_wrapper,
 )
-from agents.training import RunSpec, load_hyperparams, train
+from agents.learning.residual import WRAPPER_PATH, ResidualWrapper, combine
+from agents.learning.run_folder import resolve
+from agents.learning.training import RunSpec, train
 
 # found, not imported: importing rl_zoo3 replaces Gymnasium's TimeLimit for the whole process
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None,
@@ -123,6 +124,17 @@ def test_yml_residual_is_an_env_wrapper_that_train_py_reads_back() -> None:
         residual_from_env_wrapper({"env_wrapper": "rl_zoo3.wrappers.TimeFeatureWrapper"})
     with pytest.raises(ValueError, match="not both"):
         residual_from_env_wrapper({"env_wrapper": [{WRAPPER_PATH: {}}], "residual": {"scale": 1}})
+
+
+def test_the_wrappers_dotted_path_is_the_stable_one_every_run_folder_names() -> None:
+    """rl_zoo3 imports the wrapper by the path the ymls and every run folder's
+    ``<env_id>/config.yml`` hold, old ones included: it stays ``agents.residual.ResidualWrapper``
+    and is the learning package's wrapper."""
+    import importlib
+
+    module, _, name = WRAPPER_PATH.rpartition(".")
+    assert WRAPPER_PATH == "agents.residual.ResidualWrapper"
+    assert getattr(importlib.import_module(module), name) is ResidualWrapper
 
 
 def test_residual_wrapper_builds_its_base_from_a_name() -> None:

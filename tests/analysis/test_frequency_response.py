@@ -67,7 +67,7 @@ def test_lqr_gain_matches_policy_in_physical_units() -> None:
     import gymnasium as gym
 
     import truckroll_env  # noqa: F401
-    from agents.lqr import LQRPolicy
+    from agents.controllers.lqr import LQRPolicy
 
     env = gym.make("TruckRoll-v0")
     env.reset(seed=0, options={"manoeuvre": "dlc", "speed_kmh": 60, "amplitude_deg": 2.2})

@@ -7,9 +7,9 @@ steering angle, which an env made with ``steering_preview=T`` shows ``T`` second
 
 Design model (see ``docs/lqr.md``, "Preview LQR"):
 
-* Plant, coordinates and cost are LQR-FF's (:func:`agents.lqr.design_system`: the 10-state
+* Plant, coordinates and cost are LQR-FF's (:func:`agents.controllers.lqr.design_system`: the 10-state
   antisymmetric model at the env's ``dt``, scaled observation coordinates, the env's quadratic
-  stage cost times :data:`agents.lqr.DEFAULT_FF_MULTIPLIERS`).
+  stage cost times :data:`agents.controllers.lqr.DEFAULT_FF_MULTIPLIERS`).
 * The augmented state is ``[z, w_0, ..., w_{Np-1}, tail]``: ``w_i`` the steering held over control
   step ``i`` from now (``w_0`` the current angle), ``Np = T / dt``, and ``tail`` the steering
   beyond the preview. The register shifts by one each step (``w_i <- w_{i+1}``,
@@ -17,7 +17,7 @@ Design model (see ``docs/lqr.md``, "Preview LQR"):
   env does. The steering states are uncontrollable and stable (the shift is nilpotent; the tail
   decays), so the augmented pair is stabilisable and the DARE has its stabilising solution.
 * Beyond the preview (``tail``): ``"oscillator"`` (default) continues the steering with LQR-FF's
-  :class:`agents.lqr.SteeringOscillator`, started from the last sample and the slope of the last
+  :class:`agents.controllers.lqr.SteeringOscillator`, started from the last sample and the slope of the last
   two (as ``mpc_preview`` does); ``"decay"`` lets the last sample decay to zero with a time
   constant (:data:`TAIL_DECAY_S`). Holding it would put an undamped mode in the uncontrollable
   part: no stabilising Riccati solution (and an infinite cost), so "held" is not offered.
@@ -25,7 +25,7 @@ Design model (see ``docs/lqr.md``, "Preview LQR"):
   them with the current angle at ``t = 0`` (``mpc_preview``'s reading, tested equal). The map from
   the observation to the register is linear, so the whole policy is one matrix product per step:
   ``u = -(K_z z + G v)`` with ``v`` the current angle and the preview samples.
-* One design per 0.5 km/h grid point (:class:`agents.lqr.GainSchedule`), the action clipped to
+* One design per 0.5 km/h grid point (:class:`agents.controllers.lqr.GainSchedule`), the action clipped to
   ``|i| <= i_max`` like LQR-FF's.
 
 >>> import gymnasium as gym
@@ -43,12 +43,7 @@ Design model (see ``docs/lqr.md``, "Preview LQR"):
 
 from __future__ import annotations
 
-import argparse
-import itertools
 import math
-import sys
-import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -56,7 +51,7 @@ import control
 import numpy as np
 import scipy.linalg
 
-from agents.lqr import (
+from agents.controllers.lqr import (
     DEFAULT_FF_MULTIPLIERS,
     PROJECTION_10,
     SPEED_OBS_INDEX,
@@ -70,8 +65,7 @@ from agents.lqr import (
     feedforward_design_args,
     speed_key,
 )
-from agents.policy import BasePolicy
-from truckroll_env import PREVIEW_SECONDS
+from agents.controllers.policy import BasePolicy
 from truckroll_env import simulation as sim
 from truckroll_env.model import AXLE_MAP, STATE_NAMES
 from truckroll_env.reward import RewardWeights
@@ -136,7 +130,7 @@ def design_preview_system(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The scaled discrete preview problem ``(A, B, Q, R)`` at one speed.
 
-    State ``[z, w_0 .. w_{Np-1}, tail]``: the plant of :func:`agents.lqr.design_system`, the
+    State ``[z, w_0 .. w_{Np-1}, tail]``: the plant of :func:`agents.controllers.lqr.design_system`, the
     steering held over each of the next ``Np`` steps (scaled by ``SCALE_STEERING``), and the tail,
     ``(delta, delta')`` at the horizon (scaled) for ``"oscillator"``, ``delta`` for ``"decay"``.
 
@@ -239,7 +233,7 @@ class LQRPreviewPolicy(BasePolicy):
         single, wrapped, batched or the SB3 adapter); its ``dt``, vehicle, actuator, variant,
         action mode and reward weights define the design.
     :param weights: base cost weights (default: the env's ``reward_weights``).
-    :param multipliers: tuning multipliers (default: LQR-FF's :data:`agents.lqr.DEFAULT_FF_MULTIPLIERS`).
+    :param multipliers: tuning multipliers (default: LQR-FF's :data:`agents.controllers.lqr.DEFAULT_FF_MULTIPLIERS`).
     :param tail: the steering model beyond the preview, one of :data:`PREVIEW_TAILS`.
     :param oscillator: the ``"oscillator"`` tail's model (default: LQR-FF's).
     :param decay_s: the ``"decay"`` tail's time constant (s).
@@ -299,7 +293,7 @@ class LQRPreviewPolicy(BasePolicy):
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        """SB3's interface (:meth:`agents.policy.BasePolicy.predict`).
+        """SB3's interface (:meth:`agents.controllers.policy.BasePolicy.predict`).
 
         :raises ValueError: on an observation whose length is not this env's (naming the
             ``steering_preview`` it was built for), or a non-finite one.
@@ -329,106 +323,3 @@ class LQRPreviewPolicy(BasePolicy):
             return u
         return AXLE_MAP.expand(u)
 
-
-# ---- the weight sweep: `python -m agents.lqr_preview` ------------------------------------------
-
-SWEEP_GRID: dict[str, tuple[float, ...]] = {
-    "load_transfer": (1.0, 3.0, 10.0),
-    "suspension": (0.3, 1.0, 3.0, 10.0),
-    "current": (0.1, 1.0, 10.0),
-}
-
-
-def sweep(
-    episodes: int = 40,
-    tails: Sequence[str] = PREVIEW_TAILS,
-    preview_s: float = PREVIEW_SECONDS,
-    log: Any = None,
-) -> list[dict[str, Any]]:
-    """Zero current, LQR-FF (its defaults) and the preview LQR over :data:`SWEEP_GRID` and
-    ``tails``, on LQR-FF's training cases (:func:`agents.lqr.training_cases`), in an env made with
-    ``steering_preview=preview_s``; one row per setting.
-
-    :param episodes: default-distribution episodes (plus the four training DLCs).
-    :param tails: the tails to sweep.
-    :param preview_s: the env's preview (s).
-    :param log: a text stream for progress lines (None: silent).
-    """
-    import gymnasium as gym
-
-    import truckroll_env  # noqa: F401 (registers TruckRoll-v0)
-    from agents.lqr import LQRFeedforwardPolicy, evaluate_cases, training_cases
-    from agents.policy import ZeroCurrentPolicy
-
-    env = gym.make("TruckRoll-v0", steering_preview=preview_s)
-    cases = training_cases(episodes)
-    rows: list[dict[str, Any]] = []
-
-    def record(policy_name: str, policy: Any, **setting: Any) -> None:
-        start = time.perf_counter()
-        row = {"policy": policy_name, **setting, **evaluate_cases(env, policy, cases)}
-        rows.append(row)
-        if log is not None:
-            print(f"{policy_name} {setting} mean peak {row['mean_peak']:.4f}, rollovers "
-                  f"{row['rollovers']}, stop steps {row['violation_steps']} "
-                  f"({time.perf_counter() - start:.1f} s)", file=log, flush=True)  # fmt: skip
-
-    record("zero", ZeroCurrentPolicy(env))
-    record("lqr_ff", LQRFeedforwardPolicy(env))
-    for tail in tails:
-        for values in itertools.product(*SWEEP_GRID.values()):
-            setting = dict(zip(SWEEP_GRID, map(float, values), strict=True))
-            policy = LQRPreviewPolicy(env, multipliers=LQRMultipliers(**setting), tail=tail)
-            record("lqr_preview", policy, tail=tail, **setting)
-    env.close()
-    return rows
-
-
-def best_setting(rows: Sequence[dict[str, Any]], tail: str) -> dict[str, Any]:
-    """LQR-FF's rule: least mean peak among the settings of ``tail`` with no more rollovers than
-    zero current and no step on the bump stops."""
-    zero = next(r for r in rows if r["policy"] == "zero")
-    mine = [r for r in rows if r["policy"] == "lqr_preview" and r["tail"] == tail]
-    eligible = [r for r in mine if r["rollovers"] <= zero["rollovers"] and r["violation_steps"] == 0]
-    return min(eligible or mine, key=lambda r: r["mean_peak"])
-
-
-def format_table(rows: Sequence[dict[str, Any]]) -> str:
-    """The sweep as a markdown table; the change of mean peak is relative to zero current."""
-    zero = next(r for r in rows if r["policy"] == "zero")
-    lines = ["| policy | tail | load_transfer | suspension | current | mean peak abs(R) | vs zero "
-             "| worst peak | rollovers | stop-contact steps | mean return |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
-    for r in rows:
-        cells = [f"{r[k]:g}" if isinstance(r.get(k), float) else str(r.get(k, "-"))
-                 for k in ("tail", "load_transfer", "suspension", "current")]  # fmt: skip
-        change = 100 * (r["mean_peak"] / zero["mean_peak"] - 1)
-        lines.append(f"| {r['policy']} | {' | '.join(cells)} | {r['mean_peak']:.4f} | "
-                     f"{change:+.1f} % | {r['worst_peak']:.3f} | {r['rollovers']} | "
-                     f"{r['violation_steps']} | {r['mean_return']:.1f} |")  # fmt: skip
-    return "\n".join(lines)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m agents.lqr_preview",
-                                     description="sweep the preview LQR's cost multipliers on "
-                                                 "LQR-FF's training cases")  # fmt: skip
-    parser.add_argument("--episodes", type=int, default=40,
-                        help="default-distribution episodes, seeds 0..N-1 (default 40), plus the "
-                             "four training DLCs")  # fmt: skip
-    parser.add_argument("--tails", nargs="*", default=list(PREVIEW_TAILS), choices=PREVIEW_TAILS)
-    args = parser.parse_args(argv)
-    start = time.perf_counter()
-    rows = sweep(args.episodes, args.tails, log=sys.stderr)
-    print(format_table(rows))
-    for tail in args.tails:
-        best = best_setting(rows, tail)
-        print(f"best {tail}: ({best['load_transfer']:g}, {best['suspension']:g}, "
-              f"{best['current']:g}): mean peak {best['mean_peak']:.4f}, rollovers "
-              f"{best['rollovers']}")  # fmt: skip
-    print(f"{len(rows)} settings in {time.perf_counter() - start:.0f} s")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

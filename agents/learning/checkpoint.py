@@ -1,13 +1,9 @@
 """Loading trained checkpoints as policies, with their normalisation and residual base, safely.
 
 A checkpoint is a run folder (``logs/sac/TruckRoll-v0_1``: its ``best_model.zip``, else the final
-model) or a model file ``X.zip``. Beside ``X.zip`` lie ``X_vecnormalize.npz`` (observation
-statistics) and, in the run folder, ``config.yml`` (env arguments, residual base, hyperparameters).
-
-A run folder of rl_zoo3 (no ``config.yml`` of ours; ``TruckRoll-v0/config.yml`` and ``args.yml``)
-is read too: its final model ``TruckRoll-v0.zip`` first, its settings from those two files
-(safely: :func:`agents.runs.read_zoo_yaml`), its statistics from the pickle
-``TruckRoll-v0/vecnormalize.pkl``, which is read only when the checkpoint is trusted.
+model) or a model file ``X.zip``; which files it holds, ours or rl_zoo3's, and which of them to
+load is :mod:`agents.learning.run_folder`'s (:func:`~agents.learning.run_folder.resolve`,
+:func:`~agents.learning.run_folder.latest_save`).
 
 Loading runs no code from the files. A model zip's ``data`` entry is JSON, but SB3 stores some of
 its fields (``":serialized:"``: the spaces, the policy class, schedules, ...) as cloudpickle, which
@@ -16,7 +12,7 @@ from the env, the algorithm and ``config.yml``'s hyperparameters) and handed to 
 ``custom_objects``, which SB3 2.9 uses in place of the pickled value without reading it. The
 network tensors are read by SB3 with ``torch.load(..., weights_only=True)``, which refuses any
 pickle that is not plain tensors. The statistics and replay buffers are ``.npz`` read with
-``allow_pickle=False`` (:mod:`agents.runs`). The older pickled files, and zip fields that cannot be
+``allow_pickle=False`` (:mod:`agents.learning.formats`). The older pickled files, and zip fields that cannot be
 rebuilt, are read only for a trusted checkpoint (``trusted=True``, ``--trust-checkpoint``).
 
 Every failure (missing or corrupt file, spaces that do not match the env, an untrusted pickle) is a
@@ -25,10 +21,9 @@ Every failure (missing or corrupt file, spaces that do not match the env, an unt
 
 from __future__ import annotations
 
-import json
+import dataclasses
 import os
 import warnings
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,29 +35,20 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
-from agents.baselines import make_baseline
-from agents.policy import BasePolicy
-from agents.residual import check_scale, combine
-from agents.runs import (
-    ALGOS,
-    TRUST_FLAG,
-    NormalizationStats,
-    algo_kwargs_from,
-    config_from_zoo,
-    describe_run,
+from agents.controllers.policy import BasePolicy
+from agents.controllers.registry import make_baseline
+from agents.learning.formats import TRUST_FLAG, read_model_data
+from agents.learning.hyperparams import ALGOS, algo_kwargs_from, describe_run
+from agents.learning.residual import check_scale, combine
+from agents.learning.run_folder import (
+    CheckpointFiles,
     find_replay_buffer,
     find_stats,
-    legacy_vecnormalize_path,
-    load_legacy_stats,
-    parse_value,
-    read_config,
+    latest_save,
+    resolve,
+    stats_for,
     vecnormalize_path,
-    zoo_settings,
 )
-from truckroll_env import TRACKS
-
-#: rl_zoo3's statistics file, in ``<run>/<env_id>/``
-ZOO_STATS = "vecnormalize.pkl"
 
 #: env arguments that set the policy's interface (``reward``: the peak reward's observed running
 #: peak; the suite's metric does not depend on the reward); the rest (the plant) must match
@@ -81,158 +67,12 @@ REBUILT_FIELDS = ("observation_space", "action_space", "policy_class", "lr_sched
                   "policy_kwargs", "target_entropy", *ROLLOUT_STATE)  # fmt: skip
 
 
-@dataclass(frozen=True)
-class CheckpointFiles:
-    """The files of one checkpoint."""
-
-    model: Path
-    vecnormalize: Path | None
-    config: dict[str, Any]
-    label: str
-
-
-def read_model_data(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """The ``data`` JSON of an SB3 zip, parsed as JSON only (no field is deserialised)."""
-    path = Path(path)
-    try:
-        with zipfile.ZipFile(path) as archive:
-            data = json.loads(archive.read("data").decode())
-    except (zipfile.BadZipFile, KeyError, OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"checkpoint {str(path)!r} is not a readable SB3 model ({exc})") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"checkpoint {str(path)!r}: its data is not a JSON object")
-    return data
 
 
 def serialized_fields(data: dict[str, Any]) -> list[str]:
     """The fields of a zip's data that SB3 would unpickle (``{":serialized:": ...}``)."""
     return [k for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v]
 
-
-def model_timesteps(path: str | os.PathLike[str]) -> int:
-    """``num_timesteps`` of a saved model, read from its JSON."""
-    steps = read_model_data(path).get("num_timesteps")
-    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
-        raise ValueError(f"checkpoint {str(path)!r} has no valid num_timesteps ({steps!r})")
-    return steps
-
-
-def _run_of(model: Path) -> Path:
-    if (model.parent / "config.yml").exists() or zoo_settings(model.parent) is not None:
-        return model.parent
-    return model.parent.parent
-
-
-def _zoo_config(settings: Path) -> dict[str, Any]:
-    config = config_from_zoo(settings)
-    env_id = config["args"]["env_id"]
-    if env_id in TRACKS:  # a track's own arguments (the steering preview) are the run's too
-        config["env_kwargs"] = {**gym.spec(env_id).kwargs, **config["env_kwargs"]}
-    return config
-
-
-def _files(model: Path, run: Path) -> CheckpointFiles:
-    if not zipfile.is_zipfile(model):
-        raise ValueError(f"checkpoint {str(model)!r} is not a readable SB3 model (corrupt zip)")
-    config_path = run / "config.yml"
-    settings = None if config_path.is_file() else zoo_settings(run)
-    if settings is not None:  # an rl_zoo3 run: its statistics are a pickle in <run>/<env_id>/
-        zoo_stats = settings / "vecnormalize.pkl"
-        label = f"{run.parent.name}/{run.name}/{model.stem}" if model.parent == run else str(model)
-        return CheckpointFiles(model, zoo_stats if zoo_stats.is_file() else None,
-                               _zoo_config(settings), label)  # fmt: skip
-    config = read_config(config_path) if config_path.is_file() else {}
-    stats = next((p for p in (vecnormalize_path(model), legacy_vecnormalize_path(model))
-                  if p.is_file()), None)  # fmt: skip
-    # the algorithm's folder too: runs of two algorithms share their numbering (ppo/..._1, sac/..._1)
-    label = f"{run.parent.name}/{run.name}/{model.stem}" if model.parent == run else str(model)
-    return CheckpointFiles(model, stats, config, label)
-
-
-#: which model of a run folder to load: its best evaluation's, or its final one
-MODEL_CHOICES = ("best", "final")
-
-
-def resolve(path: str | os.PathLike[str], model: str = "best") -> CheckpointFiles:
-    """Find the model to evaluate, its statistics and its run's config for a folder or a
-    ``.zip``. In a run folder, ``model="best"`` takes ``best_model.zip`` (the best evaluation
-    during training), else the first model; ``model="final"`` the model saved at the end of the
-    training, ``<env_id>.zip``. A ``.zip`` is taken as it is.
-
-    :raises ValueError: a missing path or model, an unknown ``model``.
-    """
-    if model not in MODEL_CHOICES:
-        raise ValueError(f"unknown model {model!r}; valid: {', '.join(MODEL_CHOICES)}")
-    p = Path(path)
-    if not p.exists():
-        raise ValueError(f"checkpoint {str(p)!r} not found")
-    if p.is_dir():
-        candidates = [p / "best_model.zip", *sorted(p.glob("*.zip"))]
-        settings = None if (p / "config.yml").is_file() else zoo_settings(p)
-        if model == "final":
-            env_id = (settings.name if settings is not None else
-                      ((read_config(p / "config.yml") if (p / "config.yml").is_file() else {})
-                       .get("args") or {}).get("env_id"))  # fmt: skip
-            final = p / f"{env_id}.zip"
-            if not env_id or not final.is_file():
-                raise ValueError(f"checkpoint folder {str(p)!r} holds no final model "
-                                 f"({env_id or '<env id>'}.zip): the run did not end")  # fmt: skip
-            return _files(final, p)
-        if settings is not None:  # rl_zoo3 saves the statistics of its final model only
-            candidates.insert(0, p / f"{settings.name}.zip")
-        model = next((c for c in candidates if c.is_file()), None)
-        if model is None:
-            raise ValueError(f"checkpoint folder {str(p)!r} holds no model (.zip)")
-        return _files(model, p)
-    if p.suffix != ".zip":
-        raise ValueError(f"checkpoint {str(p)!r} is not a model file (.zip) or a run folder")
-    return _files(p, _run_of(p))
-
-
-def latest_save(path: str | os.PathLike[str]) -> CheckpointFiles:
-    """What to resume from: a ``.zip`` as given; in a run folder its latest save, the final
-    model or the newest checkpoint (the largest ``num_timesteps`` in their JSON; on a tie the
-    final model), and ``best_model.zip`` only when there is neither."""
-    p = Path(path)
-    if not p.exists():
-        raise ValueError(f"checkpoint {str(p)!r} not found")
-    if not p.is_dir():
-        return resolve(p)
-    saves = [m for m in sorted(p.glob("*.zip")) if m.name != "best_model.zip"]
-    saves += sorted((p / "checkpoints").glob("*.zip"))
-    steps: dict[Path, int] = {}
-    unreadable: list[str] = []
-    for save in saves:
-        try:
-            check_readable(save)
-            steps[save] = model_timesteps(save)
-        except ValueError as exc:  # a save cut short (a kill while writing, an older version)
-            unreadable.append(str(exc))
-    if unreadable:
-        fallback = "the newest readable save" if steps else "best_model.zip"
-        warnings.warn(f"{'; '.join(unreadable)}: skipped, resuming from {fallback}",
-                      UserWarning, stacklevel=2)  # fmt: skip
-    if not steps:
-        return resolve(p)  # best_model.zip, or a clear error
-    newest = max(steps, key=lambda m: (steps[m], m.parent == p))
-    return _files(newest, p)
-
-
-def check_readable(path: str | os.PathLike[str]) -> None:
-    """Check that every member of a model zip is whole (their CRCs): a save cut short by a kill
-    (with versions that wrote in place) is refused here, with its name, rather than half-read.
-
-    :raises ValueError: not a zip, or a member that does not read back whole.
-    """
-    path = Path(path)
-    try:
-        with zipfile.ZipFile(path) as archive:
-            bad = archive.testzip()
-    except (zipfile.BadZipFile, OSError, EOFError) as exc:
-        raise ValueError(f"checkpoint {str(path)!r} is not a readable SB3 model ({exc})") from None
-    if bad is not None:
-        raise ValueError(f"checkpoint {str(path)!r} is not a readable SB3 model (its {bad} is "
-                         "corrupt)")
 
 
 def _guess_algos(data: dict[str, Any], config: dict[str, Any]) -> list[str]:
@@ -372,39 +212,11 @@ def plant_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:
 
 def _env_defaults() -> dict[str, Any]:
     """The env's arguments and their defaults: the fields of its configuration."""
-    import dataclasses
 
     from truckroll_env.simulation import EnvConfig
 
     return {f.name: getattr(EnvConfig(), f.name) for f in dataclasses.fields(EnvConfig)}
 
-
-def normalises(config: dict[str, Any]) -> bool:
-    """Whether a run's hyperparameters normalise observations (rl_zoo3's ``normalize`` key)."""
-    normalize = (config.get("hyperparams") or {}).get("normalize", False)
-    if isinstance(normalize, str):
-        normalize = parse_value(normalize)
-    if isinstance(normalize, dict):
-        return bool(normalize.get("norm_obs", True))
-    return bool(normalize)
-
-
-def _stats_for(files: CheckpointFiles, trusted: bool) -> NormalizationStats | None:
-    if files.vecnormalize is not None and files.vecnormalize.name == ZOO_STATS:
-        if not trusted:  # rl_zoo3 pickles its statistics: no safe copy exists
-            raise ValueError(
-                f"checkpoint {files.label} is an rl_zoo3 run: its normalisation statistics "
-                f"{files.vecnormalize} are a pickle, which can run arbitrary code when loaded; "
-                f"pass {TRUST_FLAG} (trusted=True in the API) only if you trust its source"
-            )
-        return load_legacy_stats(files.vecnormalize)
-    stats = find_stats(files.model, trusted)
-    if stats is None and normalises(files.config):
-        raise ValueError(
-            f"checkpoint {files.label} was trained with normalised observations but its "
-            f"statistics {vecnormalize_path(files.model).name} are missing"
-        )
-    return stats
 
 
 class CheckpointPolicy(BasePolicy):
@@ -458,7 +270,7 @@ class CheckpointPolicy(BasePolicy):
         except ValueError as exc:
             raise ValueError(f"{exc} (env arguments {self.env_kwargs})") from None
         self.model = load_model(self.files, env, device, trusted)
-        self.stats = _stats_for(self.files, trusted)
+        self.stats = stats_for(self.files, trusted)
         residual = (self.files.config.get("hyperparams") or {}).get("residual")
         self.base: BasePolicy | None = None
         self.scale = 0.0

@@ -1,11 +1,11 @@
 """Evaluate checkpoints against the baselines on the fixed suite: honest numbers, side by side.
 
-    python -m agents.evaluate RUN_OR_CHECKPOINT [MORE ...] [--out DIR] [--cases dlc_80 ...]
+    python -m agents.evaluation RUN_OR_CHECKPOINT [MORE ...] [--out DIR] [--cases dlc_80 ...]
 
-Every policy drives the same plant through the same cases (:mod:`agents.suite`): the given
+Every policy drives the same plant through the same cases (:mod:`agents.evaluation.suite`): the given
 checkpoints (with their normalisation statistics), zero current (valves closed), LQR, LQR with
 steering feedforward, the truck without actuators (passive, simulated from the model), and two
-clairvoyant bounds (:mod:`agents.oracle`):
+clairvoyant bounds (:mod:`agents.bounds`):
 
 * ``bound``: the optimal current sequence of each case within every limit, the relief valves
   never opening; replayed through the env. The ratio column is measured against it.
@@ -24,12 +24,11 @@ across policies.
 Output:
 a markdown table on stdout, ``summary.csv``, ``episodes.csv`` and ``evaluation.json`` in ``--out``,
 and time-history plots of chosen cases. Checkpoints of one configuration are grouped over their
-seeds (:mod:`agents.seeds`): mean and IQM with bootstrap intervals, ``seeds.csv``, ``seeds.png``.
+seeds (:mod:`agents.evaluation.seeds`): mean and IQM with bootstrap intervals, ``seeds.csv``, ``seeds.png``.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import sys
@@ -43,15 +42,17 @@ import numpy as np
 from tqdm import tqdm
 
 import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
-from agents.baselines import PREVIEW_BASELINES, make_baseline
-from agents.checkpoint import MODEL_CHOICES, CheckpointPolicy
-from agents.policy import BasePolicy
-from agents.runs import TRUST_FLAG, parse_key_values
-from agents.seeds import BOOTSTRAP_SEED, N_RESAMPLES, check_resamples, run_info, seed_statistics
-from agents.seeds import report as report_seeds
-from agents.suite import Case, suite
+from agents.controllers.policy import BasePolicy
+from agents.controllers.registry import PREVIEW_BASELINES, make_baseline
+from agents.evaluation.seeds import (
+    BOOTSTRAP_SEED,
+    N_RESAMPLES,
+    check_resamples,
+)
+from agents.evaluation.seeds import report as report_seeds
+from agents.evaluation.suite import Case, suite
+from agents.learning.checkpoint import CheckpointPolicy
 from truckroll_env import PREVIEW_SECONDS
-from truckroll_env import simulation as sim
 from truckroll_env.core import rollout
 from truckroll_env.reward import reward_from_cost, stage_cost
 from truckroll_env.units import DEG
@@ -139,7 +140,7 @@ def _horizon(env: gym.Env) -> int:
 
 def run_passive(env: gym.Env, case: Case) -> EpisodeResult:
     """The truck without actuators on the case's steering, scored by the env's own cost."""
-    from agents.baselines import simulate_passive
+    from agents.controllers.passive import simulate_passive
 
     env.reset(seed=case.seed, options=case.options)
     core = env.unwrapped
@@ -179,7 +180,7 @@ def run_passive(env: gym.Env, case: Case) -> EpisodeResult:
 
 def run_bound(env: gym.Env, case: Case, relax_relief: bool = False) -> EpisodeResult:
     """The clairvoyant bound of the case: replayed through the env, or (relaxed) as the LP says."""
-    from agents.oracle import ReplayPolicy, clairvoyant_bound
+    from agents.bounds.clairvoyant import ReplayPolicy, clairvoyant_bound
 
     env.reset(seed=case.seed, options=case.options)
     core = env.unwrapped
@@ -257,133 +258,6 @@ def evaluate(
                     results.append(run_episode(env, entry, case))
                     bar.update()
     return results
-
-
-def scenario_cases(n: int, seed: int, speed_kmh: float) -> tuple[Case, ...]:
-    """The cases of a scenario set of the bounds: ``n`` draws of the env's own distribution at
-    ``speed_kmh`` and the mirror image of each, exactly as ``python -m agents.oracle preview
-    --scenarios n --seed seed --speed-kmh speed_kmh`` draws them (the bound is over this set)."""
-    from agents.preview_bound import draw_scenarios, env_draw
-
-    steps = sim.episode_steps()
-    scenarios = draw_scenarios(n, seed, steps, env_draw(speed_kmh), both_directions=True)
-    cases = []
-    for label, source in zip(scenarios.labels, scenarios.sources, strict=True):
-        assert source is not None  # env draws and their mirrors: the env replays each
-        case_seed, options = source
-        cases.append(Case(label, case_seed, extra_options=tuple(options.items())))
-    return tuple(cases)
-
-
-#: per track: its env arguments, its bound's preview (s), the baselines that may run on it
-TRACK_BOUNDS: dict[str, tuple[float, tuple[str, ...]]] = {
-    "TruckRoll-v0": (0.0, ("zero", "lqr", "lqr_ff", "mpc")),
-    "TruckRollPreview-v0": (PREVIEW_SECONDS, ("lqr_ff", "lqr_preview", "mpc_preview")),
-    # the causal track observed through noisy sensors (no side slip): the causal bound still holds
-    "TruckRoll-v0, sensors": (0.0, ("zero", "lqg_ff")),
-}
-#: the env arguments of each track of TRACK_BOUNDS
-TRACK_KWARGS: dict[str, dict[str, Any]] = {
-    "TruckRoll-v0": {},
-    "TruckRollPreview-v0": {"steering_preview": PREVIEW_SECONDS},
-    "TruckRoll-v0, sensors": {"observation": "sensors"},
-}
-
-
-def evaluate_tracks(
-    paths: Sequence[str],
-    cases: Sequence[Case],
-    bounds: dict[str, Any],
-    trusted: bool = False,
-    baselines: dict[str, tuple[str, ...]] | None = None,
-) -> list[dict[str, Any]]:
-    """Every policy on the scenario set, per track, against that track's bound.
-
-    :param paths: checkpoints; each runs on the track it was trained on (its steering preview).
-    :param cases: the scenario set (:func:`scenario_cases`).
-    :param bounds: what ``python -m agents.oracle preview --out DIR`` wrote (its JSON).
-    :param baselines: per track the baselines to run (default: those of :data:`TRACK_BOUNDS`).
-    :return: one row per track and policy: mean peak, ratios to the track's bound (relaxed
-        relief: the valid floor; relief shut beside it) and to the clairvoyant one.
-    """
-    from agents.checkpoint import CheckpointPolicy
-
-    def bound(preview: float | None, relax: bool) -> float:
-        for b in bounds["bounds"]:
-            if b["preview_s"] == preview and b["relax_relief"] == relax:
-                return float(b["mean_peak"])
-        return float("nan")
-
-    checkpoints = [CheckpointPolicy(p, trusted=trusted) for p in paths]
-    rows: list[dict[str, Any]] = []
-    for track, (preview, names) in TRACK_BOUNDS.items():
-        names = names if baselines is None else baselines.get(track, ())
-        kwargs = dict(TRACK_KWARGS[track])
-        learned = [c for c in checkpoints
-                   if bool(c.env_kwargs.get("steering_preview")) == bool(preview)
-                   and c.env_kwargs.get("observation", "state")
-                   == kwargs.get("observation", "state")]  # fmt: skip
-        results = evaluate([*learned, *names], cases, kwargs)
-        groups = seed_statistics([run_info(c) for c in learned], results) if len(learned) > 1 else []
-        for g in groups:  # a configuration's seeds, pooled: mean [95 % CI] over seeds
-            if g.n_seeds < 2:
-                continue
-            rs = [r for r in results if r.policy in g.policies]
-            relaxed, strict = bound(preview, True), bound(preview, False)
-            clair = bound(None, True) if np.isfinite(bound(None, True)) else bound(None, False)
-            rows.append({
-                "track": track, "policy": f"{g.group}, {g.n_seeds} seeds", "mean_peak_R": g.mean,
-                "mean_peak_R_ci": list(g.mean_ci), "vs_track_bound": g.mean / relaxed,
-                "vs_track_bound_relief_shut": g.mean / strict, "vs_clairvoyant": g.mean / clair,
-                "rollovers": sum(r.rollover for r in rs),
-                "stop_contact_steps": int(sum(r.violation_steps for r in rs)),
-                "relief_steps": int(sum(r.relief_steps for r in rs)),
-            })  # fmt: skip
-        for row in summarise(results):
-            rs = [r for r in results if r.policy == row["policy"]]
-            relaxed, strict = bound(preview, True), bound(preview, False)
-            clair = bound(None, True) if np.isfinite(bound(None, True)) else bound(None, False)
-            rows.append({
-                "track": track, "policy": row["policy"], "mean_peak_R": row["mean_peak_R"],
-                "vs_track_bound": row["mean_peak_R"] / relaxed,
-                "vs_track_bound_relief_shut": row["mean_peak_R"] / strict,
-                "vs_clairvoyant": row["mean_peak_R"] / clair,
-                "rollovers": row["rollovers"],
-                "stop_contact_steps": int(sum(r.violation_steps for r in rs)),
-                "relief_steps": row["relief_steps"],
-            })  # fmt: skip
-        relaxed, strict = bound(preview, True), bound(preview, False)
-        clair = bound(None, True) if np.isfinite(bound(None, True)) else bound(None, False)
-        for label, value in (("track bound (relaxed relief)", relaxed),
-                             ("track bound (relief shut)", strict),
-                             ("clairvoyant", clair)):  # fmt: skip
-            if not np.isfinite(value):
-                continue  # a form the bounds file does not hold
-            rows.append({"track": track, "policy": label, "mean_peak_R": value,
-                         "vs_track_bound": value / relaxed,
-                         "vs_track_bound_relief_shut": value / strict,
-                         "vs_clairvoyant": value / clair, "rollovers": "-",
-                         "stop_contact_steps": "-", "relief_steps": "-"})  # fmt: skip
-    return rows
-
-
-def tracks_table(rows: Sequence[dict[str, Any]]) -> str:
-    """The per-track table as markdown."""
-    head = ("| track | policy | mean peak abs(R) | / track bound | / track bound, relief shut | "
-            "/ clairvoyant | rollovers | stop-contact steps | relief steps |")  # fmt: skip
-    lines = [head, "|---|---|---|---|---|---|---|---|---|"]
-    def ratio(value: float) -> str:
-        return f"{value:.2f}" if np.isfinite(value) else "-"
-
-    for r in rows:
-        ci = r.get("mean_peak_R_ci")
-        peak = f"{r['mean_peak_R']:.3f}" + (f" [{ci[0]:.3f}, {ci[1]:.3f}]" if ci else "")
-        lines.append(
-            f"| {r['track']} | {r['policy']} | {peak} | {ratio(r['vs_track_bound'])} | "
-            f"{ratio(r['vs_track_bound_relief_shut'])} | {ratio(r['vs_clairvoyant'])} | "
-            f"{r['rollovers']} | {r['stop_contact_steps']} | {r['relief_steps']} |"
-        )
-    return "\n".join(lines)
 
 
 def summarise(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
@@ -526,7 +400,7 @@ def evaluate_paths(
     model: str = "best",
 ) -> list[dict[str, Any]]:
     """Load checkpoints, evaluate them with the baselines, print and write the results, then
-    the checkpoints grouped by configuration over their seeds (:mod:`agents.seeds`).
+    the checkpoints grouped by configuration over their seeds (:mod:`agents.evaluation.seeds`).
 
     :param model: which model of each run folder: ``"best"`` (``best_model.zip``, the best
         evaluation during training) or ``"final"`` (the model at the end of training).
@@ -559,81 +433,3 @@ def evaluate_paths(
     return rows
 
 
-DEFAULT_PLOT = "dlc_80"
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m agents.evaluate", description=__doc__.splitlines()[0]
-    )
-    parser.add_argument("checkpoints", nargs="*", help="run folders or model .zip files")
-    parser.add_argument("--out", type=Path, default=None, help="folder for CSV, JSON and plots")
-    parser.add_argument("--cases", nargs="*", default=None, help="a subset of the suite's cases")
-    parser.add_argument(
-        "--baselines", nargs="*", default=list(BASELINES), help="baselines to include"
-    )
-    parser.add_argument("--plot", nargs="*", default=None,
-                        help=f"cases to plot (needs --out; default: {DEFAULT_PLOT} if it runs, "
-                             "else the first case run)")  # fmt: skip
-    parser.add_argument("--env-kwargs", nargs="*", default=None, help="plant arguments, key:value")
-    parser.add_argument("--device", default="cpu")
-    parser.add_argument("--model", choices=MODEL_CHOICES, default="best",
-                        help="which model of a run folder: best (best_model.zip, the best "
-                             "evaluation during training; the default) or final (the model at "
-                             "the end of training)")  # fmt: skip
-    parser.add_argument(TRUST_FLAG, action="store_true",
-                        help="also read pickles (old .pkl statistics, pickled zip fields): a "
-                             "pickle can run code, so only for checkpoints you trust")  # fmt: skip
-    parser.add_argument("--resamples", type=int, default=N_RESAMPLES,
-                        help="bootstrap resamples of the intervals over seeds")
-    parser.add_argument("--bootstrap-seed", type=int, default=BOOTSTRAP_SEED,
-                        help="seed of the bootstrap resamples")
-    parser.add_argument("--tracks", type=Path, default=None, metavar="BOUNDS_JSON",
-                        help="instead of the suite: every policy on the scenario set of the "
-                             "bounds in BOUNDS_JSON (what `python -m agents.oracle preview --out "
-                             "DIR` writes), per track, with its ratio to the track's bound")  # fmt: skip
-    parser.add_argument("--no-progress", dest="progress", action="store_const", const=False,
-                        default=None, help="no progress bar on stderr (default: one when stderr "
-                                           "is a terminal)")  # fmt: skip
-    args = parser.parse_args(argv)
-    if args.tracks is not None:
-        try:
-            bounds = json.loads(args.tracks.read_text())
-            if bounds.get("set") != "mirrored":
-                raise ValueError(f"{args.tracks}: the per-track table needs a mirrored set")
-            cases = scenario_cases(int(bounds["scenarios"]), int(bounds["seed"]),
-                                   float(bounds["speed_kmh"]))  # fmt: skip
-            rows = evaluate_tracks(args.checkpoints, cases, bounds, trusted=args.trust_checkpoint)
-        except (OSError, KeyError, json.JSONDecodeError) as exc:
-            print(f"error: cannot read the bounds {args.tracks}: {exc}", file=sys.stderr)
-            return 2
-        except ValueError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        print(f"{len(cases)} scenarios at {bounds['speed_kmh']:g} km/h (seed {bounds['seed']})")
-        print(tracks_table(rows))
-        if args.out is not None:
-            args.out.mkdir(parents=True, exist_ok=True)
-            (args.out / "tracks.json").write_text(json.dumps(rows, indent=2))
-        return 0
-    try:
-        names = [c.name for c in suite(list(args.cases) if args.cases else None)]
-        if args.plot is not None:
-            plot = list(args.plot)
-        else:  # plot only what runs
-            plot = [DEFAULT_PLOT] if DEFAULT_PLOT in names else names[:1]
-        evaluate_paths(
-            args.checkpoints, out=args.out, cases=args.cases, baselines=args.baselines,
-            plot_cases=plot if args.out else (),
-            env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"), device=args.device,
-            trusted=args.trust_checkpoint, progress=progress_wanted(args.progress, sys.stderr),
-            n_resamples=args.resamples, bootstrap_seed=args.bootstrap_seed, model=args.model,
-        )  # fmt: skip
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

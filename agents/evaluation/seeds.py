@@ -1,6 +1,6 @@
 """Results over seeds: checkpoints of one configuration grouped, with bootstrap confidence intervals.
 
-``python -m agents.evaluate RUN [RUN ...]`` evaluates every checkpoint on the suite; this module
+``python -m agents.evaluation RUN [RUN ...]`` evaluates every checkpoint on the suite; this module
 then groups the checkpoints trained with the same configuration (:func:`config_key`: the run's
 ``config.yml`` without its seed, its folder, its command and what does not change the learned
 policy) and reports per group the number of seeds, the mean and the interquartile mean (IQM) of
@@ -45,7 +45,8 @@ from typing import Any, Protocol
 import numpy as np
 from scipy.stats import trim_mean
 
-from agents.runs import describe_run
+from agents.learning.hyperparams import describe_run
+from agents.learning.run_folder import BEST_MODEL, model_label
 
 #: the resamples of the bootstrap (rliable's examples use 2000 to 50 000)
 N_RESAMPLES = 2000
@@ -67,7 +68,7 @@ IGNORED_TOP = ("command", "versions")
 
 
 class Episode(Protocol):
-    """What is read of an episode (:class:`agents.evaluate.EpisodeResult`)."""
+    """What is read of an episode (:class:`agents.evaluation.evaluate.EpisodeResult`)."""
 
     policy: str
     case: str
@@ -88,7 +89,7 @@ class RunInfo:
 
     policy: str
     config: Mapping[str, Any]
-    model: str = "best_model.zip"
+    model: str = BEST_MODEL
 
     @property
     def seed(self) -> int | None:
@@ -97,7 +98,7 @@ class RunInfo:
 
 
 def run_info(checkpoint: Any) -> RunInfo:
-    """The :class:`RunInfo` of a :class:`agents.checkpoint.CheckpointPolicy`."""
+    """The :class:`RunInfo` of a :class:`agents.learning.checkpoint.CheckpointPolicy`."""
     files = checkpoint.files
     return RunInfo(checkpoint.name, dict(files.config), files.model.name)
 
@@ -142,12 +143,12 @@ def group_name(key: Mapping[str, Any]) -> str:
     args = key.get("args") or {}
     steps = key.get("n_timesteps")
     budget = f" {int(steps)} steps" if isinstance(steps, float) else ""
-    model = str(key.get("model", "")).removesuffix(".zip")
+    model = model_label(str(key.get("model", "")))
     return f"{args.get('algo', '?')} {args.get('env_id', '?')}{budget} {model} #{digest}"
 
 
 def group_title(info: RunInfo) -> str:
-    """What a configuration is, in words, for a figure: :func:`agents.runs.describe_run` without
+    """What a configuration is, in words, for a figure: :func:`agents.learning.hyperparams.describe_run` without
     the seed, its budget and which model (best or final), e.g. ``"PPO, residual on LQR-FF,
     causal, 2 M steps, best model"``."""
     if not info.config:
@@ -156,8 +157,8 @@ def group_title(info: RunInfo) -> str:
     parts = [describe_run(info.config, seed=False)]
     if isinstance(steps, (int, float)) and not isinstance(steps, bool):
         parts.append(f"{steps / 1e6:g} M steps" if steps >= 1e5 else f"{int(steps)} steps")
-    model = info.model.removesuffix(".zip")
-    parts.append("best model" if model == "best_model" else f"model {model}")
+    model = model_label(info.model)
+    parts.append("best model" if model == model_label(BEST_MODEL) else f"model {model}")
     return ", ".join(parts)
 
 
@@ -432,10 +433,10 @@ def report(
     n_resamples: int = N_RESAMPLES,
     seed: int = BOOTSTRAP_SEED,
 ) -> list[GroupStats]:
-    """What ``agents.evaluate`` calls: group the checkpoints, print the table, write the files.
+    """What ``agents.evaluation`` calls: group the checkpoints, print the table, write the files.
 
-    :param checkpoints: the evaluated :class:`agents.checkpoint.CheckpointPolicy` objects.
-    :param rows: the summary rows (``agents.evaluate.summarise``): the baselines' mean peaks.
+    :param checkpoints: the evaluated :class:`agents.learning.checkpoint.CheckpointPolicy` objects.
+    :param rows: the summary rows (``agents.evaluation.evaluate.summarise``): the baselines' mean peaks.
     :return: the groups; none for fewer than two checkpoints (nothing to group: train.py's
         closing comparison of its one run stays as it was).
     """

@@ -1,10 +1,10 @@
 """Watch policies drive one episode: the env's rear view as a GIF, an MP4 or a live window.
 
-``python -m agents.watch lqr_ff runs/sac --case dlc_80 --out dlc_80.gif`` runs each policy on the
+``python -m agents.evaluation.watch lqr_ff runs/sac --case dlc_80 --out dlc_80.gif`` runs each policy on the
 same episode (the suite case's seed and options, so the comparison is paired) and writes the
 frames of the env's ``rgb_array`` rear view (:mod:`truckroll_env.render`) side by side, each
-panel labelled with its policy. A policy is a baseline name (:data:`agents.baselines.BASELINES`)
-or a run folder / model ``.zip`` (:class:`agents.checkpoint.CheckpointPolicy`, loaded safely
+panel labelled with its policy. A policy is a baseline name (:data:`agents.controllers.registry.BASELINES`)
+or a run folder / model ``.zip`` (:class:`agents.learning.checkpoint.CheckpointPolicy`, loaded safely
 unless ``--trust-checkpoint``). Instead of ``--case``, ``--manoeuvre`` with ``--speed``,
 ``--amplitude``, ``--onset``, ``--direction`` and ``--seed`` sets any episode; on a case they
 override its draws.
@@ -36,8 +36,9 @@ import gymnasium as gym
 import numpy as np
 from PIL import Image, ImageDraw
 
-from agents.baselines import BASELINES, PREVIEW_BASELINES, make_baseline
-from agents.suite import EVAL_SUITE, suite
+from agents.controllers.registry import BASELINES, PREVIEW_BASELINES, make_baseline
+from agents.evaluation.suite import EVAL_SUITE, suite
+from agents.learning.run_folder import BEST_MODEL
 from truckroll_env import PREVIEW_SECONDS  # importing truckroll_env registers TruckRoll-v0
 
 #: Default frame decimation: every 2nd control step (25 frames/s at the default dt of 0.02 s).
@@ -52,7 +53,7 @@ _LABEL_BACKGROUND = (255, 255, 255)
 _LABEL_TEXT = (20, 20, 20)
 _ENDED_TEXT = (200, 0, 0)  # the renderer's warning red
 #: Panel labels of the baselines (a checkpoint is labelled with what it is: its algorithm, base,
-#: track and seed, :func:`agents.runs.describe_run`).
+#: track and seed, :func:`agents.learning.hyperparams.describe_run`).
 BASELINE_LABELS = {"zero": "zero current", "lqr": "LQR", "lqr_ff": "LQR-FF", "lqg_ff": "LQG-FF",
                    "mpc": "MPC", "mpc_preview": "MPC with preview",
                    "lqr_preview": "LQR with preview"}  # fmt: skip
@@ -88,7 +89,7 @@ class Episode:
 def load_policies(specs: Sequence[str], trusted: bool = False, model: str = "best") -> list[Watched]:
     """The policies named by ``specs``: baseline names or checkpoint paths.
 
-    :param specs: baseline names (:data:`agents.baselines.BASELINES`) or run folders / ``.zip``.
+    :param specs: baseline names (:data:`agents.controllers.registry.BASELINES`) or run folders / ``.zip``.
     :param trusted: read checkpoints with pickle where needed (only for files you trust).
     :param model: of a run folder, ``"best"`` (``best_model.zip``) or ``"final"``.
     :raises ValueError: on an empty list, or a name that is neither a baseline nor a path.
@@ -108,7 +109,7 @@ def load_policies(specs: Sequence[str], trusted: bool = False, model: str = "bes
             env.close()
             watched.append(Watched(BASELINE_LABELS.get(spec, spec), policy, kwargs))
         elif Path(spec).exists():
-            from agents.checkpoint import CheckpointPolicy
+            from agents.learning.checkpoint import CheckpointPolicy
 
             policy = CheckpointPolicy(spec, trusted=trusted, model=model)
             watched.append(Watched(policy.description, policy, dict(policy.env_kwargs)))
@@ -136,7 +137,7 @@ def make_episode(
 ) -> Episode:
     """The episode to watch: a suite case, or one set by its options (the env checks their ranges).
 
-    :param case: a suite case name (:data:`agents.suite.EVAL_SUITE`); exclusive with ``manoeuvre``.
+    :param case: a suite case name (:data:`agents.evaluation.suite.EVAL_SUITE`); exclusive with ``manoeuvre``.
     :param manoeuvre: a manoeuvre name (``dlc``, ``fishhook``, ...), when no case is given.
     :param speed_kmh: speed, km/h.
     :param amplitude_deg: steering amplitude, deg of front-wheel angle.
@@ -393,7 +394,7 @@ def parse_direction(text: str) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m agents.watch",
+        prog="python -m agents.evaluation.watch",
         description="Render policies side by side on one episode (rear view) as a GIF or MP4, "
         "or play them in a window.",
     )
@@ -420,7 +421,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--trust-checkpoint", action="store_true",
                         help="allow pickle in checkpoints (only for files you trust)")  # fmt: skip
     parser.add_argument("--model", choices=("best", "final"), default="best",
-                        help="which model of a run folder: best (best_model.zip; the default) "
+                        help=f"which model of a run folder: best ({BEST_MODEL}; the default) "
                              "or final (the model at the end of training)")  # fmt: skip
     args = parser.parse_args(argv)
     try:

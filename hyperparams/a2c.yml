@@ -6,7 +6,7 @@ TruckRoll-v0: &truckroll
   normalize: "{'norm_obs': True, 'norm_reward': False}"
   env_kwargs:
     action_mode: antisymmetric
-  env_wrapper:  # the residual agent: its action is added to LQR-FF's (agents/residual.py)
+  env_wrapper:  # the residual agent: its action is added to LQR-FF's (agents/learning/residual.py)
     - agents.residual.ResidualWrapper: {base: lqr_ff, scale: 0.3}
   n_steps: 8
   learning_rate: 0.0007

@@ -1,6 +1,6 @@
 # PPO on the TruckRoll tracks (rl_zoo3 format): many trucks in the batched env and large batches.
 # Each block is the track's recipe; docs/training.md has the levers tried and the results over
-# five seeds (`python -m agents.sweep ... --seeds 0 1 2 3 4`, the commands beside them).
+# five seeds (`python -m agents.learning.sweep ... --seeds 0 1 2 3 4`, the commands beside them).
 
 # causal track: a residual on LQR-FF (its zero residual is LQR-FF), 2 M steps (about 3 min on
 # 2 cores alone, 5-6 min when shared)
@@ -11,7 +11,7 @@ TruckRoll-v0:
   normalize: "{'norm_obs': True, 'norm_reward': False}"
   env_kwargs:
     action_mode: antisymmetric
-  env_wrapper:  # the residual agent: its action is added to LQR-FF's (agents/residual.py)
+  env_wrapper:  # the residual agent: its action is added to LQR-FF's (agents/learning/residual.py)
     - agents.residual.ResidualWrapper: {base: lqr_ff, scale: 0.3}
   n_steps: 64
   batch_size: 4096

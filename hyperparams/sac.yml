@@ -1,6 +1,6 @@
 # SAC on TruckRoll-v0, rl_zoo3 format. The default budget finishes in 12 min 18 s (measured, one other job on the cores) on 2 CPU
 # cores (64x64 networks, one torch thread). A residual agent: it learns a correction on top of LQR
-# with steering feedforward (see agents/residual.py and docs/training.md for what was tried).
+# with steering feedforward (see agents/learning/residual.py and docs/training.md for what was tried).
 TruckRoll-v0: &truckroll
   n_timesteps: 120000
   policy: MlpPolicy
@@ -8,7 +8,7 @@ TruckRoll-v0: &truckroll
   normalize: "{'norm_obs': True, 'norm_reward': False}"
   env_kwargs:
     action_mode: antisymmetric
-  env_wrapper:  # the residual agent: its action is added to LQR-FF's (agents/residual.py)
+  env_wrapper:  # the residual agent: its action is added to LQR-FF's (agents/learning/residual.py)
     - agents.residual.ResidualWrapper: {base: lqr_ff, scale: 0.3}
   learning_rate: 0.0003
   buffer_size: 200000

@@ -151,7 +151,7 @@ def preview_main(argv: Sequence[str] | None = None) -> int:
         path = args.out / f"preview_bound_{args.speed_kmh:g}.png"
         plot_bounds(main_form, relaxed if strict is not None else None, path, title)
         print(f"figure: {path}")
-        # the numbers, for `python -m agents.evaluation --scenario-set ... --bounds FILE`
+        # the numbers, for `python -m agents.evaluation RUN ... --tracks FILE`
         record = {
             "set": args.set, "scenarios": args.scenarios, "seed": args.seed,
             "speed_kmh": args.speed_kmh, "steps": steps, "dt": config.dt,

@@ -23,7 +23,7 @@ rollouts (:mod:`truckroll_env.differentiable`) run the very same step.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Hashable
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np

@@ -10,7 +10,7 @@ from truckroll_env.model import zoh
 from truckroll_env.ride.comfort import comfort_frequency_domain as ride_comfort
 from truckroll_env.tandem.analyses import comfort_time_domain
 from truckroll_env.tandem.comfort import WeightingFilters, comfort_frequency_domain
-from truckroll_env.tandem.discrete import DiscreteTandem
+from truckroll_env.tandem.discrete import DiscreteTandem, discretize
 from truckroll_env.tandem.plant import TandemPlant
 from truckroll_env.tandem.road import RoadTable, draw_road
 
@@ -135,8 +135,8 @@ def test_settle_and_bad_arguments(plant, disc) -> None:
     assert not disc.settle(road, 0).any()
     filtered = DiscreteTandem(plant, 0.02, 4, "foh", WeightingFilters(("z",)))
     assert filtered.n_states == plant.n_states + 8 and "aw_z" in filtered.output_names
-    cached = plant.discretize(0.02, filters=WeightingFilters(("z",)))
-    assert cached is plant.discretize(0.02, 4, "foh", WeightingFilters(("z",)))
+    cached = discretize(plant, 0.02, filters=WeightingFilters(("z",)))
+    assert cached is discretize(plant, 0.02, 4, "foh", WeightingFilters(("z",)))
     assert np.array_equal(cached.Ad, filtered.Ad) and cached.substeps == 4
     with pytest.raises(ValueError, match="substeps"):
         DiscreteTandem(plant, 0.02, 0)

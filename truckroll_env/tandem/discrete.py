@@ -48,6 +48,7 @@ __all__ = [
     "road_hold",
     "OutputMap",
     "DiscreteTandem",
+    "discretize",
 ]
 
 HOLDS: tuple[str, ...] = ("foh", "zoh")
@@ -390,3 +391,27 @@ class DiscreteTandem:
             f"DiscreteTandem({self.plant!r}, dt={self.dt:g} s, substeps={self.substeps}, "
             f"hold={self.hold!r}, states={self.n_states})"
         )
+
+
+def discretize(
+    plant: TandemPlant,
+    dt: float = 0.02,
+    substeps: int | None = None,
+    hold: str | None = None,
+    filters: WeightingFilters | None = None,
+) -> DiscreteTandem:
+    """The exact step of ``plant`` at ``dt`` (:class:`DiscreteTandem`), cached on the plant per
+    argument set, like :meth:`truckroll_env.model.TruckModel.discretize`.
+
+    :param dt: control period (s).
+    :param substeps: road knots per step (default the measured :data:`DEFAULT_SUBSTEPS`).
+    :param hold: the road's hold (default :data:`DEFAULT_HOLD`, first order).
+    :param filters: :class:`~truckroll_env.tandem.comfort.WeightingFilters` to append, or ``None``.
+    """
+    substeps = DEFAULT_SUBSTEPS if substeps is None else substeps
+    hold = DEFAULT_HOLD if hold is None else hold
+    key = (dt, substeps, hold, None if filters is None else filters.axes)
+    cache = plant.__dict__.setdefault("_discrete", {})
+    if key not in cache:
+        cache[key] = DiscreteTandem(plant, dt, substeps, hold, filters)
+    return cache[key]

@@ -546,32 +546,6 @@ class TandemPlant:
         """``travel_max`` (m) of each wheel path's stop, in :data:`TRAVEL_NAMES` order."""
         return np.array([self.stops[int(p[0]) - 1].travel_max for p in WHEEL_PATHS])
 
-    def discretize(
-        self,
-        dt: float = 0.02,
-        substeps: int | None = None,
-        hold: str | None = None,
-        filters: Any = None,
-    ) -> Any:
-        """The exact step at ``dt`` (:class:`~truckroll_env.tandem.discrete.DiscreteTandem`),
-        cached per argument set like :meth:`truckroll_env.model.TruckModel.discretize`.
-
-        :param dt: control period (s).
-        :param substeps: road knots per step (default the measured ``DEFAULT_SUBSTEPS``).
-        :param hold: the road's hold (default ``DEFAULT_HOLD``, first order).
-        :param filters: :class:`~truckroll_env.tandem.comfort.WeightingFilters` to append, or
-            ``None``.
-        """
-        from truckroll_env.tandem.discrete import DEFAULT_HOLD, DEFAULT_SUBSTEPS, DiscreteTandem
-
-        substeps = DEFAULT_SUBSTEPS if substeps is None else substeps
-        hold = DEFAULT_HOLD if hold is None else hold
-        key = (dt, substeps, hold, None if filters is None else filters.axes)
-        cache = self.__dict__.setdefault("_discrete", {})
-        if key not in cache:
-            cache[key] = DiscreteTandem(self, dt, substeps, hold, filters)
-        return cache[key]
-
     # ------------------------------------------------------------------ analyses
     def eigenvalues(self) -> NDArray[np.complex128]:
         """Eigenvalues of ``A`` (1/s), sorted by decreasing real part."""

@@ -26,6 +26,7 @@ from collections.abc import Sequence  # noqa: E402
 from agents.learning.formats import TRUST_FLAG  # noqa: E402
 from agents.learning.hyperparams import (  # noqa: E402
     ALGOS,
+    LEARNERS,
     parse_key_values,
     positive_int,  # noqa: E402
 )
@@ -34,7 +35,9 @@ from agents.learning.training import VEC_ENVS, RunSpec, train  # noqa: E402
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="train.py", description=__doc__.splitlines()[0])
-    p.add_argument("--algo", default="sac", choices=list(ALGOS), help="RL algorithm")
+    p.add_argument("--algo", default="sac", choices=[*ALGOS, *LEARNERS],
+                   help="RL algorithm (SB3, sb3-contrib), or apg: analytic policy gradients "
+                        "through the simulator (agents.learning.apg)")  # fmt: skip
     p.add_argument("--env", default="TruckRoll-v0", help="environment id")
     p.add_argument("-n", "--n-timesteps", type=positive_int, default=None,
                    help="overrides the yml budget (resuming: this many more steps)")  # fmt: skip

@@ -38,7 +38,7 @@ import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
 from agents.controllers.policy import BasePolicy
 from agents.controllers.registry import make_baseline
 from agents.learning.formats import TRUST_FLAG, read_model_data
-from agents.learning.hyperparams import ALGOS, algo_kwargs_from, describe_run
+from agents.learning.hyperparams import ALGOS, LEARNERS, algo_kwargs_from, describe_run
 from agents.learning.residual import check_scale, combine
 from agents.learning.run_folder import (
     CheckpointFiles,
@@ -78,6 +78,7 @@ def serialized_fields(data: dict[str, Any]) -> list[str]:
 def _guess_algos(data: dict[str, Any], config: dict[str, Any]) -> list[str]:
     """The algorithm of a zip: config.yml's, else the one whose policies module the JSON names."""
     algo = (config.get("args") or {}).get("algo")
+    algo = LEARNERS.get(algo, algo)
     if algo in ALGOS:
         return [algo]
     module = str((data.get("policy_class") or {}).get("__module__", ""))
@@ -331,8 +332,9 @@ def load_for_training(
     """
     files = latest_save(path)
     trained_algo = (files.config.get("args") or {}).get("algo")
-    if trained_algo and trained_algo != algo:
-        raise ValueError(f"checkpoint {files.label} is a {trained_algo} model, not {algo}")
+    saved_as = LEARNERS.get(trained_algo, trained_algo)  # an apg run is a ppo model
+    if trained_algo and saved_as != algo:
+        raise ValueError(f"checkpoint {files.label} is a {saved_as} model, not {algo}")
     if isinstance(venv, VecNormalize):
         stats = find_stats(files.model, trusted)
         if stats is None:

@@ -89,7 +89,7 @@ def save_model_zip(model: BaseAlgorithm, path: str | os.PathLike[str]) -> None:
     write_atomically(path, model.save)
 
 
-def _save_npz(path: Path, arrays: Mapping[str, Any]) -> None:
+def save_npz(path: Path, arrays: Mapping[str, Any]) -> None:
     """Write ``path`` atomically: a save interrupted midway leaves the old file whole."""
     write_atomically(path, lambda f: np.savez(f, **arrays))
 
@@ -178,7 +178,7 @@ def _rms(mean: np.ndarray, var: np.ndarray, count: float) -> RunningMeanStd:
 def save_stats(venv: VecNormalize, path: str | os.PathLike[str]) -> None:
     """Write ``venv``'s statistics to ``path`` (``X_vecnormalize.npz``), numbers only."""
     s = NormalizationStats.from_vecnormalize(venv)
-    _save_npz(Path(path), {
+    save_npz(Path(path), {
         "obs_rms_mean": s.obs_mean, "obs_rms_var": s.obs_var, "obs_rms_count": s.obs_count,
         "ret_rms_mean": s.ret_mean, "ret_rms_var": s.ret_var, "ret_rms_count": s.ret_count,
         "clip_obs": s.clip_obs, "clip_reward": s.clip_reward, "epsilon": s.epsilon,
@@ -265,7 +265,7 @@ def save_replay_buffer(buffer: ReplayBuffer, path: str | os.PathLike[str]) -> No
     }
     arrays.update(pos=buffer.pos, full=buffer.full, buffer_size=buffer.buffer_size,
                   n_envs=buffer.n_envs)  # fmt: skip
-    _save_npz(Path(path), arrays)
+    save_npz(Path(path), arrays)
 
 
 def load_replay_buffer(buffer: ReplayBuffer, path: str | os.PathLike[str]) -> int:

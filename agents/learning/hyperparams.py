@@ -37,6 +37,10 @@ ALGOS: dict[str, type[BaseAlgorithm]] = {
     "crossq": CrossQ,  # sb3-contrib: batch-normalised critics, no target network (Bhatt et al. 2024)
 }
 
+#: learners of this project that are not SB3 algorithms, and the SB3 algorithm whose model each
+#: saves (so that loading, evaluating and fine-tuning treat their runs as that algorithm's)
+LEARNERS: dict[str, str] = {"apg": "ppo"}  # analytic policy gradients: agents.learning.apg
+
 # keys of a hyperparameter block that configure the run, not the algorithm
 RUN_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "residual", "env_kwargs",
             "noise_type", "noise_std", "vec_env", "env_wrapper")  # fmt: skip

@@ -52,6 +52,7 @@ from agents.learning.formats import (
     read_config,
     read_zoo_yaml,
     save_model_zip,
+    save_npz,
     save_replay_buffer,
     save_stats,
     untrusted_pickle_error,
@@ -74,6 +75,8 @@ ZOO_ARGS = "args.yml"
 ZOO_STATS = "vecnormalize.pkl"
 #: the model of the best evaluation during training
 BEST_MODEL = "best_model.zip"
+#: SB3's evaluation log (a learner that evaluates itself writes it in that layout too)
+EVALUATIONS = "evaluations.npz"
 #: the periodic checkpoints' folder (``--save-freq``)
 CHECKPOINTS = "checkpoints"
 #: SB3's monitor file of the training episodes, which rl_zoo3's ``plot_train`` reads
@@ -494,6 +497,11 @@ class RunFolder:
             self.zoo_folder(env_id).mkdir(exist_ok=True)
             write_atomically(self.zoo_folder(env_id) / ZOO_STATS,
                              lambda f: pickle.dump(venv, f))  # as VecNormalize.save writes it
+
+    def write_evaluations(self, **arrays: Any) -> None:
+        """``evaluations.npz`` (SB3's evaluation log: ``timesteps``, ``results``, ...), for a
+        learner that evaluates itself; numbers only, written atomically."""
+        save_npz(self.path / EVALUATIONS, arrays)
 
     def write_sweep_trial(self, record: Mapping[str, Any]) -> None:
         """``sweep_trial.json``: which study and trial the run is, and how it ended."""

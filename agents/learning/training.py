@@ -49,6 +49,7 @@ from agents.learning.callbacks import (
 from agents.learning.checkpoint import load_for_training, plant_kwargs
 from agents.learning.hyperparams import (
     ALGOS,
+    LEARNERS,
     _positive_int,
     algo_kwargs_from,
     load_hyperparams,
@@ -100,8 +101,8 @@ class RunSpec:
     trust_checkpoint: bool = False
 
     def __post_init__(self) -> None:
-        if self.algo not in ALGOS:
-            raise ValueError(f"unknown algo {self.algo!r}; valid: {', '.join(ALGOS)}")
+        if self.algo not in ALGOS and self.algo not in LEARNERS:
+            raise ValueError(f"unknown algo {self.algo!r}; valid: {', '.join([*ALGOS, *LEARNERS])}")
         if self.progress is not None and not isinstance(self.progress, bool):
             raise ValueError(f"progress must be True, False or None, got {self.progress!r}")
         if self.vec_env not in VEC_ENVS:
@@ -260,6 +261,10 @@ def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
         ends the training there (as SB3's ``StopTrainingOnNoModelImprovement`` does), and the run is
         saved as after a full budget.
     """
+    if spec.algo in LEARNERS:  # a learner of this project (analytic policy gradients)
+        from agents.learning.apg import train_apg
+
+        return train_apg(spec)
     torch.set_num_threads(max(spec.threads, 1))
     params = load_hyperparams(spec.algo, spec.env_id, spec.conf_file, spec.hyperparams)
     n_timesteps = _positive_int(spec.n_timesteps or params.get("n_timesteps", 100_000),

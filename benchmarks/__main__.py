@@ -14,6 +14,8 @@ process right after its reference, so that both see the same machine load:
 * the SB3 adapter against the raw batched env (N = 4096);
 * SB3's PPO (training included) on the adapter with 16 and 256 trucks against PPO on a
   ``DummyVecEnv`` of 16 single envs;
+* the differentiable rollouts (torch) of 128 episodes, forward and forward plus backward, on the
+  CPU and, where one is present, on CUDA (the table says which device; a missing one is skipped);
 * building and discretising the model for a new speed (ms);
 * memory: the growth of this process over 10,000 randomised resets (MB).
 
@@ -137,6 +139,40 @@ def ppo_rate(kind: str, n_envs: int, timesteps: int) -> float:
     return timesteps / (time.perf_counter() - start)
 
 
+def torch_rollout_rates(device: str, episodes: int = 128, steps: int = 125) -> tuple[float, float]:
+    """Truck-steps per second of the differentiable rollouts (:mod:`truckroll_env.differentiable`)
+    of ``episodes`` episodes drawn as the env draws them, under a small linear state feedback (no
+    relief valve opens, no stop is met): forward alone, and forward plus backward (the gradient of
+    the batch's mean peak with respect to the feedback's gains)."""
+    import torch
+
+    from truckroll_env.differentiable import DifferentiableBatch
+    from truckroll_env.simulation import EnvConfig, draw_episode
+
+    torch.set_num_threads(1)
+    config = EnvConfig(action_mode="antisymmetric")
+    rng = np.random.default_rng(0)
+    batch = DifferentiableBatch(config, [draw_episode(config, rng, None) for _ in range(episodes)],
+                                device=device)  # fmt: skip
+    gains = torch.zeros((17, 2), dtype=torch.float64, device=device, requires_grad=True)
+
+    def rollout(grad: bool) -> float:
+        start = time.perf_counter()
+        with torch.set_grad_enabled(grad):
+            obs = batch.reset()
+            peak = torch.zeros(episodes, dtype=torch.float64, device=device)
+            for _ in range(steps):
+                info = batch.step(0.1 * torch.tanh(obs @ gains))
+                obs = info["obs"]
+                peak = torch.maximum(peak, info["R_f"].abs())
+            if grad:
+                peak.mean().backward()
+        return episodes * steps / (time.perf_counter() - start)
+
+    rollout(False)  # warm-up: the step tables
+    return rollout(False), rollout(True)
+
+
 def model_build_ms(repeats: int) -> float:
     """Milliseconds to build and discretise the model (with its plant outputs) for a new speed."""
     from truckroll_env.params import ActuatorParams, VehicleParams
@@ -224,6 +260,20 @@ def main(argv: list[str] | None = None) -> int:
         rate = statistics.median(ppo_rate("adapter", n, args.ppo_steps) for _ in range(r))
         rows.append((f"SB3 PPO on the adapter, {n} trucks", rate, "timesteps/s", rate / dummy,
                      f"PPO on DummyVecEnv of 16 envs {dummy:,.0f}"))  # fmt: skip
+    import torch
+
+    devices = ["cpu", *(["cuda"] if torch.cuda.is_available() else [])]
+    for device in devices:  # what the machine lacks is skipped, and said so
+        log(f"differentiable rollouts on {device} ...")
+        runs = [torch_rollout_rates(device) for _ in range(r)]
+        forward = statistics.median(f for f, _ in runs)
+        backward = statistics.median(b for _, b in runs)
+        rows.append((f"torch rollouts, 128 episodes, forward ({device})", forward, "truck-steps/s",
+                     forward / shared, "shared-matrix product"))  # fmt: skip
+        rows.append((f"torch rollouts, 128 episodes, forward + backward ({device})", backward,
+                     "truck-steps/s", backward / forward, "forward alone"))  # fmt: skip
+    if "cuda" not in devices:
+        log("no CUDA device: the torch rollouts ran on the CPU only")
     log("model build, memory ...")
     build = model_build_ms(r)
     rows.append(("build and discretise a model, new speed", build, "ms", None, "target < 1 ms"))

@@ -16,3 +16,19 @@ TruckRoll-v0:
   rate_weight: !!float 1e-3
   max_grad_norm: 1.0
   net_arch: [64, 64]
+
+TruckRollPreview-v0:
+  n_timesteps: !!float 4e6            # the preview of 1 s is in the observation (the track's)
+  residual: {base: lqr_ff, scale: 2.0}
+  env_kwargs: {action_mode: antisymmetric}
+  batch_episodes: 32
+  learning_rate: !!float 1e-3
+  learning_rate_final: !!float 2e-4
+  tau_start: 0.03
+  tau_end: 0.005
+  pressure_barrier: 0.9
+  pressure_weight: 10.0
+  stop_weight: 10.0
+  rate_weight: !!float 1e-3
+  max_grad_norm: 1.0
+  net_arch: [64, 64]

@@ -142,7 +142,8 @@ def ppo_rate(kind: str, n_envs: int, timesteps: int) -> float:
 def torch_rollout_rates(device: str, episodes: int = 128, steps: int = 125) -> tuple[float, float]:
     """Truck-steps per second of the differentiable rollouts (:mod:`truckroll_env.differentiable`)
     of ``episodes`` episodes drawn as the env draws them, under a small linear state feedback (no
-    relief valve opens, no stop is met): forward alone, and forward plus backward (the gradient of
+    relief valve opens, no stop is met), as the learner runs them (no reward terms): forward alone,
+    and forward plus backward (the gradient of
     the batch's mean peak with respect to the feedback's gains)."""
     import torch
 
@@ -162,7 +163,7 @@ def torch_rollout_rates(device: str, episodes: int = 128, steps: int = 125) -> t
             obs = batch.reset()
             peak = torch.zeros(episodes, dtype=torch.float64, device=device)
             for _ in range(steps):
-                info = batch.step(0.1 * torch.tanh(obs @ gains))
+                info = batch.step(0.1 * torch.tanh(obs @ gains), terms=False)
                 obs = info["obs"]
                 peak = torch.maximum(peak, info["R_f"].abs())
             if grad:

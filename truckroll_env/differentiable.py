@@ -126,14 +126,18 @@ class DifferentiableBatch:
 
     def _rows(self, k: int, actions: torch.Tensor) -> torch.Tensor:
         """The trucks' rows ``z`` (:data:`truckroll_env.dynamics.Z_LAYOUT`) for the step from k."""
-        one = torch.ones((self.num_envs, 1), dtype=self.dtype, device=self.device)
+        if getattr(self, "_one", None) is None:
+            self._one = torch.ones((self.num_envs, 1), dtype=self.dtype, device=self.device)
         return torch.cat([self.state, self._steering[:, k + 1 : k + 2],
                           self._steering_rate[:, k + 1 : k + 2], self._speed,
-                          self._steering[:, k : k + 1], one, actions.to(self.dtype)], 1)  # fmt: skip
+                          self._steering[:, k : k + 1], self._one, actions.to(self.dtype)], 1)  # fmt: skip
 
-    def step(self, actions: torch.Tensor) -> dict[str, torch.Tensor]:
+    def step(self, actions: torch.Tensor, terms: bool = True) -> dict[str, torch.Tensor]:
         """One step of every truck with its normalised action (``(N, n_actions)``, clipped to
         [-1, 1] as the env clips it: no gradient flows through a clipped entry).
+
+        :param terms: also the reward and its terms; ``False``: only the observation, the
+            outputs, the pressures and the events (a learner with a loss of its own, faster).
 
         :return: ``obs``, ``reward``, ``terminated`` (lift-off, or the travel limit where the
             config terminates on it), the outputs ``R_f, R_r, susp_roll_f, susp_roll_r, phi,
@@ -163,6 +167,16 @@ class DifferentiableBatch:
         out, relieved = finish_step(torch, z, out, lambda idx: entries[idx], self.tables)
         self.state = out[:, :N_STATES]
         self.step_count = k + 1
+        self._out = out
+        z_next = torch.cat([self.state, z[:, N_STATES:]], 1)
+        if not terms:
+            R_f, R_r, s_f, s_r = out[:, R_F], out[:, R_R], out[:, SUSP_F], out[:, SUSP_R]
+            smax = self.config.vehicle.susp_roll_max
+            return {"obs": self.observe(z_next, out), "R_f": R_f, "R_r": R_r,
+                    "susp_roll_f": s_f, "susp_roll_r": s_r, "pressures": out[:, PRESSURE_INDEX],
+                    "relief_active": relieved,
+                    "travel_violation": (s_f.abs() > smax) | (s_r.abs() > smax),
+                    "lift_off": (R_f.abs() >= 1.0) | (R_r.abs() >= 1.0)}  # fmt: skip
         peak = torch.maximum(self.peak_R, torch.maximum(out[:, R_F].abs(), out[:, R_R].abs()))
         power = (actions * actions).sum(1) / self.config.n_actions
         rise = (peak - self.peak_R) * float(self.config.reward == "peak")
@@ -170,8 +184,6 @@ class DifferentiableBatch:
                            self.config.reward_weights, self.config.vehicle.susp_roll_max, rise,
                            relieved)  # fmt: skip
         self.peak_R = peak
-        self._out = out
-        z_next = torch.cat([self.state, z[:, N_STATES:]], 1)
         result = {
             "obs": self.observe(z_next, out),
             "reward": terms["reward"],

@@ -253,9 +253,9 @@ def needs_valves(xp: Any, z: Any, out: Any, config: EnvConfig) -> Any:
     if config.valve_flow == "orifice":
         return z[:, 0] == z[:, 0]
     P_s = config.actuator.P_s
-    return ((xp.abs(z[:, PRESSURE_INDEX]) >= P_s).any(1)
-            | (xp.abs(out[:, PRESSURE_INDEX]) > P_s).any(1)
-            | (xp.abs(out[:, OUT_SAMPLES:]) > P_s).any(1))  # fmt: skip
+    # the pressures at the start, and (shut valves) at the end and at every interior instant
+    ahead = xp.concatenate([out[:, PRESSURE_INDEX], out[:, OUT_SAMPLES:]], 1)
+    return (xp.abs(z[:, PRESSURE_INDEX]) >= P_s).any(1) | (xp.abs(ahead) > P_s).any(1)
 
 
 def flow_excess(xp: Any, x: Any, config: EnvConfig) -> Any:

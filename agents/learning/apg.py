@@ -230,7 +230,7 @@ def run_episodes(policy: Any, config: EnvConfig, episodes: list, tables: StepTab
         contact = torch.zeros(len(episodes), dtype=torch.long)
         for _ in range(config.episode_steps if steps is None else steps):
             action = policy(obs)
-            info = batch.step(action)
+            info = batch.step(action, terms=False)  # the loss is its own: no reward terms
             obs = info["obs"]
             for key in ("R_f", "R_r", "pressures", "susp_roll_f", "susp_roll_r"):
                 history.setdefault(key, []).append(info[key])

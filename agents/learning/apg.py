@@ -99,11 +99,14 @@ class APGSettings:
     rate_weight: float = 1e-3
     max_grad_norm: float = 1.0
     net_arch: tuple[int, ...] = (64, 64)
+    #: the saved PPO model's action noise (std, in normalised current): what a PPO fine-tuning
+    #: (``train.py --algo ppo -i RUN``) starts exploring with; no effect on the deterministic policy
+    exploration_std: float = 0.05
 
     def __post_init__(self) -> None:
         _positive_int(self.batch_episodes, "batch_episodes")
         for name in ("learning_rate", "learning_rate_final", "tau_start", "tau_end",
-                     "max_grad_norm"):  # fmt: skip
+                     "max_grad_norm", "exploration_std"):  # fmt: skip
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
@@ -286,6 +289,8 @@ def train_apg(spec: Any) -> Any:
                 policy_kwargs={"net_arch": {"pi": list(settings.net_arch), "vf": list(settings.net_arch)},
                                "activation_fn": torch.nn.Tanh})  # fmt: skip
     actor = ResidualActor(model, base, scale)
+    with torch.no_grad():
+        model.policy.log_std.fill_(math.log(settings.exploration_std))
     optimiser = torch.optim.Adam(actor.parameters, lr=settings.learning_rate)
     tables = StepTables(config)
     train_rng = np.random.default_rng(spec.seed + TRAIN_SEED_OFFSET)

@@ -124,3 +124,34 @@ class RolloverMetrics(BaseCallback):
             self.logger.record("rollover/episode_peak_R", float(np.mean(self.peaks)))
             self.logger.record("rollover/rate", float(np.mean(self.rollovers)))
         return True
+
+
+class FreezeActor(BaseCallback):
+    """Hold an actor-critic policy's actor (its policy network, action head and log std) for the
+    first ``steps`` environment steps, so that a fine-tuned policy's new critic learns its values
+    before the first policy update acts on them (a fresh critic's advantages would move a good
+    policy at random).
+
+    :param steps: environment steps with the actor held.
+    """
+
+    def __init__(self, steps: int) -> None:
+        super().__init__()
+        self.steps = int(steps)
+        self._held: list[Any] = []
+
+    def _on_training_start(self) -> None:
+        policy = self.model.policy
+        parts = [policy.mlp_extractor.policy_net, policy.action_net]
+        self._held = [p for part in parts for p in part.parameters() if p.requires_grad]
+        if getattr(policy, "log_std", None) is not None and policy.log_std.requires_grad:
+            self._held.append(policy.log_std)
+        for p in self._held:
+            p.requires_grad_(False)
+
+    def _on_step(self) -> bool:
+        if self._held and self.num_timesteps >= self.steps:
+            for p in self._held:
+                p.requires_grad_(True)
+            self._held = []
+        return True

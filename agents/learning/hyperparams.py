@@ -43,6 +43,7 @@ LEARNERS: dict[str, str] = {"apg": "ppo"}  # analytic policy gradients: agents.l
 
 # keys of a hyperparameter block that configure the run, not the algorithm
 RUN_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "residual", "env_kwargs",
+            "actor_warmup_steps",
             "noise_type", "noise_std", "vec_env", "env_wrapper")  # fmt: skip
 
 #: the residual wrapper as a yml's ``env_wrapper`` names it (``agents.learning.residual.WRAPPER_PATH``;

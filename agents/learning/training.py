@@ -40,6 +40,7 @@ import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
 from agents.controllers.registry import make_baseline
 from agents.evaluation.evaluate import QUICK_BASELINES, evaluate_paths, progress_wanted
 from agents.learning.callbacks import (
+    FreezeActor,
     PeakEvalCallback,
     Reseed,
     RolloverMetrics,
@@ -267,6 +268,8 @@ def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
         return train_apg(spec)
     torch.set_num_threads(max(spec.threads, 1))
     params = load_hyperparams(spec.algo, spec.env_id, spec.conf_file, spec.hyperparams)
+    if spec.trained_agent:
+        params = inherit_policy_stack(params, spec)
     n_timesteps = _positive_int(spec.n_timesteps or params.get("n_timesteps", 100_000),
                                 "n_timesteps")  # fmt: skip
     n_envs = _positive_int(spec.n_envs or params.get("n_envs", 1), "n_envs")
@@ -337,6 +340,9 @@ def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
             callbacks.append(evaluation)
         if spec.save_freq > 0:
             callbacks.append(SaveWithStats(spec.save_freq, run.checkpoint))
+        warmup = params.get("actor_warmup_steps")
+        if warmup:  # fine-tuning a trained policy: its critic learns first, the policy held
+            callbacks.append(FreezeActor(_positive_int(warmup, "actor_warmup_steps")))
     except BaseException:
         _close(venv, eval_env)
         shutil.rmtree(run.path, ignore_errors=True)
@@ -374,6 +380,26 @@ def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
                        progress=progress_wanted(spec.progress, sys.stderr))  # fmt: skip
     return run.path
 
+
+
+def inherit_policy_stack(params: dict[str, Any], spec: RunSpec) -> dict[str, Any]:
+    """Fine-tuning (``-i``) the run of one of this project's learners (``apg``): its policy was
+    trained on its own stack, so the residual (base and scale), the normalisation and the
+    network's shape come from that run, and its env arguments under the new run's; the yml's
+    would feed the network other inputs and mean another action. Other runs: ``params`` as given."""
+    from agents.learning.run_folder import latest_save
+
+    config = latest_save(spec.trained_agent).config
+    if (config.get("args") or {}).get("algo") not in LEARNERS:
+        return params
+    saved = config.get("hyperparams") or {}
+    inherited = {**params, "residual": saved.get("residual"),
+                 "normalize": saved.get("normalize", False)}  # fmt: skip
+    if "policy_kwargs" in saved:  # the network is the run's
+        inherited["policy_kwargs"] = saved["policy_kwargs"]
+    inherited["env_kwargs"] = {**dict(config.get("env_kwargs") or {}),
+                               **dict(params.get("env_kwargs") or {})}  # fmt: skip
+    return inherited
 
 
 def _versions() -> dict[str, str]:

@@ -142,3 +142,26 @@ def test_a_run_is_a_ppo_run_folder(tmp_path: Path) -> None:
     assert resumed.model.num_timesteps == 1250
     with pytest.raises(ValueError, match="is a ppo model, not sac"):
         load_for_training(run, "sac", venv, "cpu", None)
+
+
+def test_ppo_fine_tunes_an_apg_run_on_its_own_stack(tmp_path: Path) -> None:
+    """``train.py --algo ppo -i APG_RUN``: the new run keeps the APG policy's residual (LQR-FF,
+    scale 2), its raw observations and its action layout, whatever ppo.yml says; with
+    ``actor_warmup_steps`` covering the budget only the critic learns: the policy is unchanged."""
+    plant = {"speed_range_kmh": SPEEDS}
+    apg = train(RunSpec(algo="apg", n_timesteps=1250, seed=0, log_folder=str(tmp_path),
+                        eval_freq=0, final_evaluation=False, verbose=0, env_kwargs=plant,
+                        hyperparams={"batch_episodes": 2, "net_arch": [8]}))  # fmt: skip
+    tuned = train(RunSpec(algo="ppo", trained_agent=str(apg), n_timesteps=64, n_envs=2, seed=0,
+                          log_folder=str(tmp_path), eval_freq=0, final_evaluation=False,
+                          verbose=0, env_kwargs=plant,
+                          hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 2,
+                                       "actor_warmup_steps": 10_000}))  # fmt: skip
+    before, after = CheckpointPolicy(apg, env_kwargs=plant), CheckpointPolicy(tuned, env_kwargs=plant)
+    for key in ("residual", "normalize"):
+        assert after.files.config["hyperparams"][key] == before.files.config["hyperparams"][key]
+    assert after.files.config["env_kwargs"]["action_mode"] == "antisymmetric"
+    obs = observations(16, seed=3).astype(np.float32)
+    np.testing.assert_array_equal(after.predict(obs)[0], before.predict(obs)[0])
+    critic_before = before.model.policy.value_net.weight.detach().clone()
+    assert not torch.equal(after.model.policy.value_net.weight, critic_before)

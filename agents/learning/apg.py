@@ -89,12 +89,12 @@ class APGSettings:
     """
 
     batch_episodes: int = 32
-    learning_rate: float = 1e-3
+    learning_rate: float = 2e-3
     learning_rate_final: float = 2e-4
     tau_start: float = 0.03
     tau_end: float = 0.005
-    pressure_barrier: float = 0.9
-    pressure_weight: float = 10.0
+    pressure_barrier: float = 0.95
+    pressure_weight: float = 30.0
     stop_weight: float = 10.0
     rate_weight: float = 1e-3
     max_grad_norm: float = 1.0

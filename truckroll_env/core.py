@@ -57,7 +57,9 @@ from truckroll_env.dynamics import (  # noqa: F401  (the layout, re-exported for
     output_map,
     output_rows,
     step_matrix,
+    two_axle_layout,
 )
+from truckroll_env.layout import StepLayout
 from truckroll_env.model import PRESSURE_INDEX, SPOOL_INDEX
 from truckroll_env.reward import COST_TERMS, step_terms
 from truckroll_env.simulation import (
@@ -66,7 +68,6 @@ from truckroll_env.simulation import (
     PLANT_OUTPUTS,
     EnvConfig,
     Episode,
-    Plant,
     draw_episode,
     observation_scales,
 )
@@ -101,8 +102,125 @@ def check_action(action: Any, n_actions: int, batch: int | None = None) -> np.nd
     return a
 
 
-class TruckBatch:
-    """N trucks, each with its own episode and generator, stepped as arrays.
+class BatchCore:
+    """What every batch of trucks shares, whatever its plant: the rows ``z`` of N trucks, each
+    truck's plant and generator, and the step's product grouped by plant.
+
+    Trucks that share a plant share its step matrix (:func:`~truckroll_env.dynamics.step_matrix`):
+    the batch is stepped by one batched product per group of plants (:meth:`_product`), a truck on
+    a bump stop by its contact mode's matrix (:meth:`_contact_matrix`), and the relief valves'
+    finish reads the entries of :attr:`tables` (:meth:`_entries`). The two-axle
+    :class:`TruckBatch` and the tandem truck's batch
+    (:class:`truckroll_env.tandem.core.TandemBatch`) are this core with their own episodes,
+    rewards and infos.
+
+    :param config: the env's configuration (kept as ``config``).
+    :param num_envs: number of trucks N.
+    :param layout: the step's descriptor (:class:`~truckroll_env.layout.StepLayout`).
+    :param tables: what the step tables are built from (the two-axle configuration, or the layout).
+    """
+
+    def __init__(self, config: Any, num_envs: int, layout: StepLayout,
+                 tables: Any = None) -> None:  # fmt: skip
+        self.config = config
+        self.layout = layout
+        self.num_envs = N = int(num_envs)
+        self.n_actions = layout.n_actions
+        self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(N)]
+        self.episodes: list[Any] = [None] * N
+        self.step_count = np.zeros(N, dtype=np.int64)
+        self.peak_R = np.zeros(N)
+        # one spare row: the padding of the grouped product points at it
+        self._zbuf = np.zeros((N + 1, layout.z_width))
+        self.z = self._zbuf[:N]
+        self.z[:, layout.z_one] = 1.0
+        self._plants: list[Any] = [None] * N
+        #: the step's matrices per plant and contact mode, and the relief modes' transitions
+        self.tables = StepTables(layout if tables is None else tables)
+        self._slot = np.zeros(N, dtype=np.intp)  # each truck's plant, as an index into _matrices
+        self._slot_of: dict[int, int] = {}
+        self._matrices: list[np.ndarray] = []
+        self._slot_plants: list[Any] = []
+        self._stack: np.ndarray | None = None  # the step matrices of the slots, stacked
+        self._unreset = N  # trucks never reset yet
+        self._rows = np.arange(N)
+        self._groups_dirty = True
+        self._group: Any = None
+
+    def _use_plant(self, i: int, plant: Any) -> None:
+        """Truck ``i`` drives ``plant`` from now on (its free step matrix slotted for the product)."""
+        if self._plants[i] is not plant:
+            self._plants[i] = plant
+            self._groups_dirty = True
+            s = self._slot_of.get(id(plant))
+            if s is None:
+                s = self._slot_of[id(plant)] = len(self._matrices)
+                self._matrices.append(step_matrix(plant, self.tables.config))
+                self._slot_plants.append(plant)  # keeps id() unique while slotted
+            self._slot[i] = s
+            if len(self._matrices) > 2 * self.num_envs + 8:
+                self._prune()
+
+    def _regroup(self) -> None:
+        """Group the trucks by plant for the batched product (after resets changed plants)."""
+        if self._unreset:
+            raise RuntimeError("TruckBatch.step() before every truck was reset")
+        in_use = np.unique(self._slot)
+        if in_use.size < len(self._matrices) and (
+            in_use.size == 1 or 2 * in_use.size < len(self._matrices)
+        ):
+            self._prune()
+        slot = self._slot
+        n_slots = len(self._matrices)
+        if n_slots == 1:
+            self._group = (self._matrices[0], None, None, None)
+        else:
+            order = np.argsort(slot, kind="stable")
+            counts = np.bincount(slot, minlength=n_slots)
+            width = int(counts.max())
+            starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+            rank = np.arange(self.num_envs) - np.repeat(starts, counts)  # place within its group
+            pad = np.full((n_slots, width), self.num_envs, dtype=np.intp)  # the spare row
+            pad[slot[order], rank] = order
+            position = np.empty(self.num_envs, dtype=np.intp)  # each truck's row in the groups
+            position[order] = slot[order] * width + rank
+            if self._stack is None or self._stack.shape[0] != n_slots:
+                self._stack = np.stack(self._matrices)  # only when plants come or go
+            self._group = (self._stack, pad, position, None)
+        self._groups_dirty = False
+
+    def _prune(self) -> None:
+        """Forget the plants no truck drives any more (bounds the stack and the plants it holds)."""
+        self._stack = None
+        in_use = np.unique(self._slot).tolist()
+        keep = {s: k for k, s in enumerate(in_use)}
+        self._matrices = [self._matrices[s] for s in in_use]
+        self._slot_plants = [self._slot_plants[s] for s in in_use]
+        self._slot_of = {pid: keep[s] for pid, s in self._slot_of.items() if s in keep}
+        self._slot[:] = np.array([keep[int(s)] for s in self._slot.tolist()], dtype=np.intp)
+
+    def _product(self) -> np.ndarray:
+        """``(N, N_OUT + samples)``: every truck's row times its plant's step matrix."""
+        if self._groups_dirty:
+            self._regroup()
+        stack, pad, position, _ = self._group
+        if pad is None:
+            return self.z @ stack
+        grouped = np.matmul(self._zbuf[pad], stack)  # (plants, width, columns)
+        return np.take(grouped.reshape(-1, stack.shape[2]), position, axis=0)
+
+    def _contact_matrix(self, i: int, contact: tuple[int, ...]) -> np.ndarray:
+        plant = self._plants[i]
+        assert plant is not None
+        return step_matrix(plant, self.tables.config, contact)
+
+    def _entries(self, idx: np.ndarray, contact: np.ndarray) -> np.ndarray:
+        """The :class:`~truckroll_env.dynamics.StepTables` entries of the trucks ``idx``."""
+        return self.tables.entries([self._plants[i] for i in idx.tolist()], contact[idx])  # type: ignore[misc]
+
+
+class TruckBatch(BatchCore):
+    """N two-axle trucks, each with its own episode and generator, stepped as arrays.
 
     :param config: the validated configuration (the env's arguments).
     :param num_envs: number of trucks N.
@@ -121,38 +239,17 @@ class TruckBatch:
                 f"num_envs x episode steps = {num_envs} x {steps} exceeds {MAX_TABLE_ENTRIES} "
                 f"(the steering tables would not fit): use fewer trucks or a larger dt"
             )
-        self.config = config
-        self.num_envs = N = int(num_envs)
-        self.n_actions = config.n_actions
-        self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(N)]
-        self.episodes: list[Episode | None] = [None] * N
-        self.step_count = np.zeros(N, dtype=np.int64)
-        self.peak_R = np.zeros(N)
-        # one spare row: the padding of the grouped product points at it
-        self._zbuf = np.zeros((N + 1, Z_ACTION + config.n_actions))
-        self.z = self._zbuf[:N]
-        self.z[:, Z_ONE] = 1.0
+        super().__init__(config, num_envs, two_axle_layout(config), config)
+        N = self.num_envs
         self.observation_scales = observation_scales(config)
         self._inv_scales = 1.0 / self.observation_scales
         self._expansion = action_expansion(config)
         self._act = config.actuator
-        self._plants: list[Plant | None] = [None] * N
         self._orifice = config.valve_flow == "orifice"
-        #: the step's matrices per plant and contact mode, and the relief modes' transitions
-        self.tables = StepTables(config)
-        self._slot = np.zeros(N, dtype=np.intp)  # each truck's plant, as an index into _matrices
-        self._slot_of: dict[int, int] = {}
-        self._matrices: list[np.ndarray] = []
-        self._slot_plants: list[Plant] = []
-        self._stack: np.ndarray | None = None  # the step matrices of the slots, stacked
-        self._unreset = N  # trucks never reset yet
         self._steering = np.zeros((N, 0))
         self._steering_rate = np.zeros((N, 0))
         self._preview_offsets = 1 + config.preview_stride * np.arange(1, config.n_preview + 1)
         self._history_offsets = config.preview_stride * np.arange(1, config.n_history + 1)
-        self._rows = np.arange(N)
-        self._groups_dirty = True
-        self._group: Any = None
         self._weights = config.reward_weights
         self._smax = config.vehicle.susp_roll_max
         self._terminate_on_travel = config.terminate_on_travel_limit
@@ -206,17 +303,7 @@ class TruckBatch:
         if self.episodes[i] is None:
             self._unreset -= 1
         self.episodes[i] = episode
-        if self._plants[i] is not episode.plant:
-            self._plants[i] = episode.plant
-            self._groups_dirty = True
-            s = self._slot_of.get(id(episode.plant))
-            if s is None:
-                s = self._slot_of[id(episode.plant)] = len(self._matrices)
-                self._matrices.append(step_matrix(episode.plant, self.config))
-                self._slot_plants.append(episode.plant)  # keeps id() unique while slotted
-            self._slot[i] = s
-            if len(self._matrices) > 2 * self.num_envs + 8:
-                self._prune()
+        self._use_plant(i, episode.plant)
         steps = episode.steering.size
         if self._steering.shape[1] != steps:
             self._resize_tables(steps)
@@ -311,54 +398,6 @@ class TruckBatch:
 
     # -- stepping ---------------------------------------------------------------------------------
 
-    def _regroup(self) -> None:
-        """Group the trucks by plant for the batched product (after resets changed plants)."""
-        if self._unreset:
-            raise RuntimeError("TruckBatch.step() before every truck was reset")
-        in_use = np.unique(self._slot)
-        if in_use.size < len(self._matrices) and (
-            in_use.size == 1 or 2 * in_use.size < len(self._matrices)
-        ):
-            self._prune()
-        slot = self._slot
-        n_slots = len(self._matrices)
-        if n_slots == 1:
-            self._group = (self._matrices[0], None, None, None)
-        else:
-            order = np.argsort(slot, kind="stable")
-            counts = np.bincount(slot, minlength=n_slots)
-            width = int(counts.max())
-            starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-            rank = np.arange(self.num_envs) - np.repeat(starts, counts)  # place within its group
-            pad = np.full((n_slots, width), self.num_envs, dtype=np.intp)  # the spare row
-            pad[slot[order], rank] = order
-            position = np.empty(self.num_envs, dtype=np.intp)  # each truck's row in the groups
-            position[order] = slot[order] * width + rank
-            if self._stack is None or self._stack.shape[0] != n_slots:
-                self._stack = np.stack(self._matrices)  # only when plants come or go
-            self._group = (self._stack, pad, position, None)
-        self._groups_dirty = False
-
-    def _prune(self) -> None:
-        """Forget the plants no truck drives any more (bounds the stack and the plants it holds)."""
-        self._stack = None
-        in_use = np.unique(self._slot).tolist()
-        keep = {s: k for k, s in enumerate(in_use)}
-        self._matrices = [self._matrices[s] for s in in_use]
-        self._slot_plants = [self._slot_plants[s] for s in in_use]
-        self._slot_of = {pid: keep[s] for pid, s in self._slot_of.items() if s in keep}
-        self._slot[:] = np.array([keep[int(s)] for s in self._slot.tolist()], dtype=np.intp)
-
-    def _product(self) -> np.ndarray:
-        """``(N, N_OUT + samples)``: every truck's row times its plant's step matrix."""
-        if self._groups_dirty:
-            self._regroup()
-        stack, pad, position, _ = self._group
-        if pad is None:
-            return self.z @ stack
-        grouped = np.matmul(self._zbuf[pad], stack)  # (plants, width, columns)
-        return np.take(grouped.reshape(-1, stack.shape[2]), position, axis=0)
-
     def _load(self, actions: np.ndarray) -> None:
         """Put the step's actions and steering (held now, seen next, its rate) in the rows ``z``."""
         z, k = self.z, self.step_count
@@ -425,15 +464,6 @@ class TruckBatch:
             idx = np.flatnonzero(mask)
             obs[idx] = self.observe(idx, out=out[idx])
         return obs
-
-    def _contact_matrix(self, i: int, contact: tuple[int, int]) -> np.ndarray:
-        plant = self._plants[i]
-        assert plant is not None
-        return step_matrix(plant, self.config, contact)
-
-    def _entries(self, idx: np.ndarray, contact: np.ndarray) -> np.ndarray:
-        """The :class:`~truckroll_env.dynamics.StepTables` entries of the trucks ``idx``."""
-        return self.tables.entries([self._plants[i] for i in idx.tolist()], contact[idx])  # type: ignore[misc]
 
     def step_one(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, dict[str, Any]]:
         """The single truck's step (N = 1): the same step as :meth:`step` on Python floats.
@@ -539,11 +569,16 @@ class Trajectory(dict):
         return int(len(self["reward"]))
 
     @property
+    def load_transfer_keys(self) -> tuple[str, ...]:
+        """The axles' load transfers recorded: ``R_f, R_r`` (two-axle) or ``R_1, R_2, R_3``."""
+        return tuple(k for k in ("R_f", "R_r", "R_1", "R_2", "R_3") if k in self)
+
+    @property
     def peak_load_transfer(self) -> float:
-        """The episode's peak ``max(|R_f|, |R_r|)`` (-)."""
+        """The episode's peak load transfer over its axles, ``max(|R_f|, |R_r|)`` (-)."""
         if not self.steps:
             return 0.0
-        return float(max(np.abs(self["R_f"]).max(), np.abs(self["R_r"]).max()))
+        return float(max(np.abs(self[k]).max() for k in self.load_transfer_keys))
 
     def summary(self) -> dict[str, Any]:
         """``peak_load_transfer``, ``lift_off``, ``return``, ``steps``, ``travel_violations``
@@ -572,7 +607,8 @@ def rollout(
 ) -> Trajectory:
     """Run one episode of ``policy`` in a single TruckRoll env; the one episode loop of the project.
 
-    :param env: a single env (normally from ``gymnasium.make``: its TimeLimit ends the episode).
+    :param env: a single env (normally from ``gymnasium.make``: its TimeLimit ends the episode),
+        ``TruckRoll-v0`` or ``TruckRollTandem-v0`` (its ``step_info_keys`` are recorded).
     :param policy: anything with SB3's ``predict(obs, state, episode_start, deterministic)``; its
         ``reset()``, if any, is called first.
     :param seed: the reset seed.
@@ -588,7 +624,9 @@ def rollout(
     else:
         obs = env.unwrapped.last_observation
     base = env.unwrapped
-    history: dict[str, list[Any]] = {k: [] for k in (*STEP_INFO_KEYS, *STEP_INFO_VECTORS)}
+    # the env's per-step info: the two-axle core's keys, or the env's own (the tandem truck's)
+    keys = getattr(base, "step_info_keys", None) or (*STEP_INFO_KEYS, *STEP_INFO_VECTORS)
+    history: dict[str, list[Any]] = {k: [] for k in keys}
     actions, observations, rewards, times = [], [], [], []
     terminated = truncated = False
     state = None
@@ -618,6 +656,7 @@ def rollout(
 __all__ = [
     "STEP_INFO_KEYS",
     "STEP_INFO_VECTORS",
+    "BatchCore",
     "TruckBatch",
     "Trajectory",
     "check_action",

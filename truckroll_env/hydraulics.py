@@ -27,7 +27,11 @@ sub-step takes the orifice law's extra inflow as a held input, evaluated by Heun
 sub-step's start and at its predicted end, averaged), second order in the sub-step.
 
 Every function here takes the array namespace ``xp`` (``numpy`` or ``torch``) and uses only what
-both provide, so that the differentiable rollouts run the very same step as the env.
+both provide, so that the differentiable rollouts run the very same step as the env. Nothing is
+fixed to the two-axle truck but the defaults: the pressures' positions are :class:`ModeTables`'
+(``pressure_index``), the sub-step's sizes its modes' (a plant with a road steps its state
+extended by the road elevations, the road's slope among the held inputs, one per sub-step:
+:mod:`truckroll_env.layout`).
 """
 
 from __future__ import annotations
@@ -56,35 +60,42 @@ EVENT_LEVELS = 10
 
 
 def mode_transitions(model: Any, held: tuple[int, ...], offset: np.ndarray | None, h: float,
-                     levels: int = EVENT_LEVELS) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+                     levels: int = EVENT_LEVELS,
+                     pressure_index: np.ndarray = PRESSURE_INDEX) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """The exact transitions of one mode over a sub-step and its halvings, and the free rates.
 
-    :param model: the truck (:class:`~truckroll_env.model.TruckModel`) of the mode's contact.
+    :param model: the truck of the mode's contact: its ``hydraulic_system(held, offset)`` gives
+        the sub-step's system ``x' = A x + B v`` (the two-axle
+        :meth:`~truckroll_env.model.TruckModel.hydraulic_system`, ``v`` of :data:`V_LAYOUT`; a
+        plant with a road gives it on the state extended by the road, :mod:`truckroll_env.layout`).
     :param held: per actuator 0, +1 or -1 (:meth:`~truckroll_env.model.TruckModel.hydraulic_system`).
     :param offset: the contact mode's state-derivative offset, or ``None``.
     :param h: the sub-step (s).
     :param levels: halvings of ``h`` to tabulate.
-    :return: ``T`` ``(levels + 1, N_STATES + N_V, N_STATES)``, ``[x, v] @ T[m]`` being the state
-        after ``h / 2**m``; and ``D`` ``(N_STATES + N_V, N_ACT)``, ``[x, v] @ D`` the four
-        pressures' rates (Pa/s) with every relief valve shut (what decides an event).
+    :param pressure_index: the pressures' positions among the sub-step's states (default the
+        two-axle truck's).
+    :return: ``T`` ``(levels + 1, n + n_v, n)``, ``[x, v] @ T[m]`` being the state after
+        ``h / 2**m``; and ``D`` ``(n + n_v, n_act)``, ``[x, v] @ D`` the pressures' rates (Pa/s)
+        with every relief valve shut (what decides an event).
     """
     A, B = model.hydraulic_system(held, offset)
-    T = np.empty((levels + 1, N_STATES + N_V, N_STATES))
+    n, n_v = A.shape[0], B.shape[1]
+    T = np.empty((levels + 1, n + n_v, n))
     # the finest piece by one exponential, each coarser one as the square of the next finer:
     # Phi(2 t) = Phi(t)^2 for the augmented transition [[Ad, Bd], [0, I]] (exact, and ten
     # squarings cost less than one exponential)
     Ad, Bd = zoh(A, B, h / 2**levels)
-    Phi = np.eye(N_STATES + N_V)
-    Phi[:N_STATES, :N_STATES], Phi[:N_STATES, N_STATES:] = Ad, Bd
+    Phi = np.eye(n + n_v)
+    Phi[:n, :n], Phi[:n, n:] = Ad, Bd
     for m in range(levels, -1, -1):
-        T[m] = Phi[:N_STATES].T
+        T[m] = Phi[:n].T
         Phi = Phi @ Phi
     for j, hj in enumerate(held):  # a held pressure stays exactly where it is
         if hj:
-            T[:, :, PRESSURE_INDEX[j]] = 0.0
-            T[:, PRESSURE_INDEX[j], PRESSURE_INDEX[j]] = 1.0
-    A_free, B_free = model.hydraulic_system((0,) * N_ACT, offset)
-    D = np.vstack([A_free[PRESSURE_INDEX].T, B_free[PRESSURE_INDEX].T])
+            T[:, :, pressure_index[j]] = 0.0
+            T[:, pressure_index[j], pressure_index[j]] = 1.0
+    A_free, B_free = model.hydraulic_system((0,) * len(pressure_index), offset)
+    D = np.vstack([A_free[pressure_index].T, B_free[pressure_index].T])
     return T, D
 
 
@@ -96,16 +107,24 @@ class ModeTables:
     :param levels: bisection levels (:data:`EVENT_LEVELS`).
     :param builder: ``builder(key) -> (model, offset, dt)``: the truck of a key (a plant in a
         contact mode), its contact offset and its control period.
+    :param pressure_index: the pressures' positions among a sub-step's states (default the
+        two-axle truck's; :attr:`truckroll_env.layout.StepLayout.pressure_index`).
     """
 
     def __init__(self, substeps: int, levels: int,
-                 builder: Callable[[Hashable], tuple[Any, np.ndarray | None, float]]) -> None:  # fmt: skip
+                 builder: Callable[[Hashable], tuple[Any, np.ndarray | None, float]],
+                 pressure_index: np.ndarray = PRESSURE_INDEX) -> None:  # fmt: skip
         self.substeps, self.levels, self.builder = int(substeps), int(levels), builder
+        self.pressure_index = np.asarray(pressure_index, dtype=np.intp)
+        n_act = self.pressure_index.size
+        #: the extra inflows' columns of a sub-step's held inputs (after steering and currents)
+        self.inflow = slice(1 + n_act, 1 + 2 * n_act)
         self._index: dict[tuple[Hashable, tuple[int, ...]], int] = {}
         self._n = 0
-        # growing buffers (capacity doubled when full): adding a mode copies nothing else
-        self._T = np.empty((8, self.levels + 1, N_STATES + N_V, N_STATES))
-        self._D = np.empty((8, N_STATES + N_V, N_ACT))
+        # growing buffers (capacity doubled when full): adding a mode copies nothing else;
+        # sized by the first mode (the sub-step's states and inputs are the plant's)
+        self._T = np.empty((0, self.levels + 1, 0, 0))
+        self._D = np.empty((0, 0, n_act))
         self._copies: dict[Any, tuple[Any, Any, int]] = {}  # per torch device: its copy, its size
         units = 2**self.levels
         # the coarsest level whose piece fits in r remaining units: levels - floor(log2 r)
@@ -123,7 +142,11 @@ class ModeTables:
         found = self._index.get(key)
         if found is None:
             model, offset, dt = self.builder(plant_key)
-            T, D = mode_transitions(model, held, offset, dt / self.substeps, self.levels)
+            T, D = mode_transitions(model, held, offset, dt / self.substeps, self.levels,
+                                    self.pressure_index)  # fmt: skip
+            if self._T.shape[0] == 0:
+                self._T = np.empty((8, *T.shape))
+                self._D = np.empty((8, *D.shape))
             if self._n == self._T.shape[0]:
                 self._T = np.concatenate([self._T, np.empty_like(self._T)])
                 self._D = np.concatenate([self._D, np.empty_like(self._D)])
@@ -156,17 +179,20 @@ class ModeTables:
                                                                   strict=True)], dtype=np.int64)  # fmt: skip
 
 
-def _pressure_columns(xp: Any, like: Any) -> Any:
-    """``(4, N_STATES)``: ``y @ S`` puts four per-actuator values in the state's pressure columns."""
-    select = np.zeros((N_ACT, N_STATES))
-    select[np.arange(N_ACT), PRESSURE_INDEX] = 1.0
+def _pressure_columns(xp: Any, like: Any, pressure_index: np.ndarray) -> Any:
+    """``(n_act, n)``: ``y @ S`` puts per-actuator values in the state's pressure columns."""
+    select = np.zeros((pressure_index.size, like.shape[1]))
+    select[np.arange(pressure_index.size), pressure_index] = 1.0
     return as_array(xp, select, like)
 
 
-def held_at_start(xp: Any, x: Any, v: Any, D: Any, P_s: float) -> Any:
-    """``(n, 4)``: which relief valves are open at a step's start, -1, 0 or +1: a pressure at the
-    setting whose shut-valve rate (``[x, v] @ D``, ``D`` per truck) does not turn it inward."""
-    p = x[:, PRESSURE_INDEX]
+def held_at_start(xp: Any, x: Any, v: Any, D: Any, P_s: float,
+                  pressure_index: np.ndarray = PRESSURE_INDEX) -> Any:  # fmt: skip
+    """``(n, n_act)``: which relief valves are open at a step's start, -1, 0 or +1: a pressure at
+    the setting whose shut-valve rate (``[x, v] @ D``, ``D`` per truck) does not turn it inward.
+
+    :param pressure_index: the pressures among the states (default the two-axle truck's)."""
+    p = x[:, pressure_index]
     rate = _product(xp, x, v, D)
     side = xp.sign(p)
     return xp.where((xp.abs(p) >= P_s) & (side * rate >= 0), side, 0.0 * p)
@@ -185,15 +211,18 @@ def advance(
     """Step trucks through one control step, their relief valves acting within it.
 
     :param xp: the array namespace, ``numpy`` or ``torch``.
-    :param x: ``(n, N_STATES)`` the states at the step's start (SI).
-    :param v: ``(n, N_V)`` the inputs held over the step (:data:`V_LAYOUT`; inflows zero).
-    :param held: ``(n, 4)`` the relief valves open at the start, -1, 0 or +1 (floats:
+    :param x: ``(n, n_sub)`` the sub-step states at the step's start (SI; the two-axle truck's
+        14 states, a road plant's state and road elevations, :mod:`truckroll_env.layout`).
+    :param v: ``(n, n_v)`` the inputs held over the step (:data:`V_LAYOUT` for the two-axle
+        truck; inflows zero), or a list of one such array per sub-step (a road's slope changes
+        from road segment to road segment).
+    :param held: ``(n, n_act)`` the relief valves open at the start, -1, 0 or +1 (floats:
         :func:`held_at_start`).
     :param modes: ``modes(held) -> (n,)`` numpy ints, each truck's mode index
         (:meth:`ModeTables.lookup` with its plant and contact key).
     :param tables: the modes' transitions.
     :param P_s: the relief setting (Pa).
-    :param excess: the flow law's extra inflow, ``excess(x) -> (n, 4)`` (m^3/s), for the
+    :param excess: the flow law's extra inflow, ``excess(x) -> (n, n_act)`` (m^3/s), for the
         orifice law; ``None`` for the linear law.
     :return: the states at the step's end, the valves open then, and ``(n,)`` bools: a relief
         valve was open at some instant of the step.
@@ -202,17 +231,21 @@ def advance(
     zero_int = ints if xp is np else as_array(xp, ints, x)
     fit, piece = (tables.fit_level, tables.piece) if xp is np else (
         as_array(xp, tables.fit_level, x), as_array(xp, tables.piece, x))  # fmt: skip
-    to_state = _pressure_columns(xp, x)
+    pressure_index, inflow = tables.pressure_index, tables.inflow
+    to_state = _pressure_columns(xp, x, pressure_index)
     relieved = (held != 0).any(1)
     mode = as_array(xp, modes(held), x)
     T, D = tables.stacked(xp, x)  # after the lookup: it may have built new modes
     units = 2**tables.levels
-    for _ in range(tables.substeps):
+    per_substep = v if isinstance(v, (list, tuple)) else None
+    for s in range(tables.substeps):
+        if per_substep is not None:
+            v = per_substep[s]
         if excess is not None:  # Heun: the orifice law's inflow at the start and predicted end
             q0 = xp.where(held == 0, excess(x), 0.0 * held)
-            predicted = _product(xp, x, _with_inflow(xp, v, q0), T[mode, 0])
+            predicted = _product(xp, x, _with_inflow(xp, v, q0, inflow), T[mode, 0])
             q = 0.5 * (q0 + xp.where(held == 0, excess(predicted), 0.0 * held))
-            v = _with_inflow(xp, v, q)
+            v = _with_inflow(xp, v, q, inflow)
         remaining = zero_int + units
         cap = zero_int
         while True:
@@ -223,7 +256,7 @@ def advance(
             x_try = _product(xp, x, v, T[mode, level])
             held_state = xp.matmul(held, to_state)  # a held pressure is exactly +-P_s
             x_try = xp.where(held_state != 0, held_state * P_s, x_try)
-            p = x_try[:, PRESSURE_INDEX]
+            p = x_try[:, pressure_index]
             rate = _product(xp, x_try, v, D[mode])
             opens = (held == 0) & (xp.abs(p) > P_s)
             shuts = (held != 0) & (held * rate < 0)
@@ -245,7 +278,7 @@ def advance(
                 mode = as_array(xp, modes(held), x)
                 T, D = tables.stacked(xp, x)
         if excess is not None:
-            v = _with_inflow(xp, v, 0.0 * held)
+            v = _with_inflow(xp, v, 0.0 * held, inflow)
     return x, held, relieved
 
 
@@ -254,8 +287,8 @@ def _product(xp: Any, x: Any, v: Any, M: Any) -> Any:
     return xp.matmul(xp.concatenate([x, v], 1)[:, None, :], M)[:, 0, :]
 
 
-def _with_inflow(xp: Any, v: Any, q: Any) -> Any:
-    return xp.concatenate([v[:, :V_INFLOW.start], q, v[:, V_INFLOW.stop :]], 1)
+def _with_inflow(xp: Any, v: Any, q: Any, inflow: slice = V_INFLOW) -> Any:
+    return xp.concatenate([v[:, : inflow.start], q, v[:, inflow.stop :]], 1)
 
 
 __all__ = ["EVENT_LEVELS", "SUBSTEPS", "V_LAYOUT", "ModeTables", "advance", "held_at_start",

@@ -355,6 +355,21 @@ class TruckModel:
         D2 = np.array([r[2] for r in rows]).reshape(len(rows), self.n_inputs)
         return C, D1, D2
 
+    def output_offset(self, names: Sequence[str], offset: np.ndarray) -> np.ndarray:
+        """The constant of the named outputs in a contact mode whose state derivative carries
+        ``offset`` (:meth:`bump_stop_contact`): zero but for ``a_y = v (beta' + psi_dot)``, whose
+        ``beta'`` carries the offset's first entry (m/s^2).
+
+        :param names: output names (:attr:`output_names`).
+        :param offset: the contact mode's offset ``c`` (SI units).
+        """
+        self.output_matrix(names)  # raises on an unknown name
+        d = np.zeros(len(names))
+        for k, name in enumerate(names):
+            if name == "a_y":
+                d[k] = self.speed * offset[self.state_names.index("beta")]
+        return d
+
     def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact zero-order-hold discretisation ``(Ad, Bd1, Bd2)`` at sample time ``dt`` (s).
 

@@ -255,7 +255,7 @@ def train_apg(spec: Any) -> Any:
     """
     from agents.evaluation.evaluate import QUICK_BASELINES, evaluate_paths, progress_wanted
     from agents.learning.checkpoint import plant_kwargs
-    from agents.learning.training import _versions, check_env_id, on_sigterm
+    from agents.learning.runtime import _versions, check_env_id, on_sigterm
 
     torch.set_num_threads(max(spec.threads, 1))
     if spec.trained_agent:

@@ -15,15 +15,12 @@ from __future__ import annotations
 import shutil
 import signal
 import sys
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 import torch
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ProgressBarCallback
@@ -57,6 +54,7 @@ from agents.learning.hyperparams import (
 )
 from agents.learning.residual import ResidualVecEnv
 from agents.learning.run_folder import TENSORBOARD, RunFolder, save_model
+from agents.learning.runtime import _versions, check_env_id, on_sigterm  # noqa: F401  (re-exported)
 from truckroll_env import TRACKS
 
 VEC_ENVS = ("dummy", "subproc", "batched")
@@ -116,14 +114,6 @@ class RunSpec:
         if self.trained_agent is not None and not Path(self.trained_agent).exists():
             raise ValueError(f"checkpoint {self.trained_agent!r} not found (-i)")
 
-
-
-def check_env_id(env_id: str) -> None:
-    """A registered Gymnasium id, else a ValueError."""
-    try:
-        gym.spec(env_id)
-    except gym.error.Error as exc:
-        raise ValueError(f"unknown env id {env_id!r} (--env): {exc}") from None
 
 
 def make_vec_env(
@@ -218,26 +208,6 @@ def build_model(
         )  # fmt: skip
     except (TypeError, AssertionError) as exc:
         raise ValueError(f"bad hyperparameter for {spec.algo}: {exc}") from None
-
-
-def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
-
-
-@contextmanager
-def on_sigterm(action: Any = _raise_interrupt) -> Iterator[None]:
-    """While inside, SIGTERM (what ``timeout``, schedulers and cluster managers send) does
-    ``action``: by default it raises ``KeyboardInterrupt`` as Ctrl-C does, so that the run saves
-    and exits cleanly; ``signal.SIG_IGN`` ignores it (while saving)."""
-    try:
-        previous = signal.signal(signal.SIGTERM, action)
-    except ValueError:  # not the main thread: signals cannot be handled here
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _close(*envs: VecEnv | None) -> None:
@@ -373,20 +343,3 @@ def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
                        baselines=QUICK_BASELINES, env_kwargs=plant_kwargs(env_kwargs),
                        progress=progress_wanted(spec.progress, sys.stderr))  # fmt: skip
     return run.path
-
-
-
-def _versions() -> dict[str, str]:
-    import stable_baselines3
-    import torch
-
-    return {
-        "truckroll": truckroll_env.__version__,
-        "python": sys.version.split()[0],
-        "numpy": np.__version__,
-        "gymnasium": gym.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "torch": torch.__version__,
-    }
-
-

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -36,12 +37,19 @@ class TruckRollSB3VecEnv(VecEnv):
     :param num_envs: number of trucks.
     :param max_episode_steps: truncation after this many steps (default: the episode length).
     :param kwargs: the arguments of :class:`truckroll_env.env.TruckRollEnv`.
+
+    The tandem truck's adapter (:class:`truckroll_env.tandem.sb3.TruckRollTandemSB3VecEnv`) is
+    this class over its batched env, its axles' load transfers and its comfort metric.
     """
+
+    #: the batched env underneath, and the load transfers whose peak an episode reports
+    vector_class: type = TruckRollVectorEnv
+    load_transfer_keys: tuple[str, ...] = ("R_f", "R_r")
 
     def __init__(
         self, num_envs: int, max_episode_steps: int | None | str = "episode", **kwargs: Any
     ) -> None:
-        self.venv = TruckRollVectorEnv(
+        self.venv = self.vector_class(
             num_envs,
             max_episode_steps=max_episode_steps,
             autoreset_mode=AutoresetMode.SAME_STEP,
@@ -86,9 +94,8 @@ class TruckRollSB3VecEnv(VecEnv):
         obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
         dones = terminated | truncated
         step_info = infos["final_info"] if dones.any() else infos  # final_info: the ended ones
-        R_f = np.where(dones, step_info["R_f"], infos["R_f"])
-        R_r = np.where(dones, step_info["R_r"], infos["R_r"])
-        self._peak_R = np.maximum(self._peak_R, np.maximum(np.abs(R_f), np.abs(R_r)))
+        R = [np.abs(np.where(dones, step_info[k], infos[k])) for k in self.load_transfer_keys]
+        self._peak_R = np.maximum(self._peak_R, functools.reduce(np.maximum, R))
         info_list: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for i in np.flatnonzero(dones):
             info_list[i] = {
@@ -96,9 +103,14 @@ class TruckRollSB3VecEnv(VecEnv):
                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
                 "episode_peak_R": float(self._peak_R[i]),
                 "rollover": bool(step_info["lift_off"][i]),
+                **self._episode_metrics(step_info, i),
             }
             self._peak_R[i] = 0.0
         return obs, rewards.astype(np.float32), dones, info_list
+
+    def _episode_metrics(self, step_info: dict[str, Any], i: int) -> dict[str, Any]:
+        """More metrics of truck ``i``'s ended episode for its last info (none here)."""
+        return {}
 
     def close(self) -> None:
         self.venv.close()

@@ -513,6 +513,36 @@ def draw_episode(config: EnvConfig, rng: np.random.Generator, options: Mapping |
     variants drive the same manoeuvres.
     """
     options = check_options(options)
+    name, speed = draw_name_and_speed(config, rng, options)
+    vehicle = _draw_vehicle(config, rng) if config.randomize else config.vehicle
+    plant = build_plant(speed, vehicle, config.actuator, config.variant, config.dt)
+    unit = draw_unit_manoeuvre(config, name, speed, rng, options)
+    # the episode's steering reaches past the horizon by the preview
+    t_all = np.arange(plant.steps + config.n_preview * config.preview_stride) * config.dt
+    amplitude, target = draw_target(config, rng, options)
+    if amplitude is None:
+        calibration = (
+            plant
+            if config.variant == "consistent"
+            else build_plant(speed, vehicle, config.actuator, "consistent", config.dt)
+        )
+        amplitude = target / unit_peak_load_transfer(calibration, unit)
+    manoeuvre = dataclasses.replace(unit, amplitude=float(amplitude))
+    return Episode(
+        plant, manoeuvre, manoeuvre.steering(t_all), manoeuvre.steering_rate(t_all), target
+    )
+
+
+# the draws of an episode's manoeuvre, shared by every TruckRoll env (the tandem truck's draws
+# them in the same order from the same generator): each reads ``manoeuvres``,
+# ``speed_range_kmh``, ``vary_manoeuvres``, ``dt`` and ``target_peak_load_transfer`` of a config
+
+
+def draw_name_and_speed(config: Any, rng: np.random.Generator,
+                        options: Mapping[str, Any]) -> tuple[str, float]:  # fmt: skip
+    """The manoeuvre's name (uniform among ``config.manoeuvres``) and the speed (m/s, uniform on
+    the :data:`SPEED_GRID_KMH` grid of ``config.speed_range_kmh``), unless ``options`` (checked)
+    fix them."""
     if "manoeuvre" in options:
         name = options["manoeuvre"]
     else:
@@ -523,9 +553,14 @@ def draw_episode(config: EnvConfig, rng: np.random.Generator, options: Mapping |
         low, high = config.speed_range_kmh
         speed_kmh = low + SPEED_GRID_KMH * int(rng.integers(int((high - low) / SPEED_GRID_KMH) + 1))
         speed = speed_kmh * KMH
-    vehicle = _draw_vehicle(config, rng) if config.randomize else config.vehicle
-    plant = build_plant(speed, vehicle, config.actuator, config.variant, config.dt)
+    return name, speed
 
+
+def draw_unit_manoeuvre(config: Any, name: str, speed: float, rng: np.random.Generator,
+                        options: Mapping[str, Any]) -> Manoeuvre:  # fmt: skip
+    """The manoeuvre at unit amplitude: its onset (on the control grid), direction and shape
+    drawn (``vary_manoeuvres``; every draw made even where an option fixes it, so that fixing one
+    leaves the others as they were for the same seed), or the nominal ones."""
     fixed = {"onset": options.get("onset_s"), "direction": options.get("direction"),
              "shape": options.get("shape")}  # fmt: skip
     if config.vary_manoeuvres:
@@ -539,26 +574,19 @@ def draw_episode(config: EnvConfig, rng: np.random.Generator, options: Mapping |
             direction=1 if fixed["direction"] is None else fixed["direction"],
             shape=fixed["shape"],
         )  # fmt: skip
-    # the episode's steering reaches past the horizon by the preview
-    t_all = np.arange(plant.steps + config.n_preview * config.preview_stride) * config.dt
-    target: float | None = None
+    return unit
+
+
+def draw_target(config: Any, rng: np.random.Generator,
+                options: Mapping[str, Any]) -> tuple[float | None, float | None]:  # fmt: skip
+    """``(amplitude (rad), None)`` if ``options`` give ``amplitude_deg``, else ``(None, target)``:
+    the zero-current peak load transfer the amplitude is to be calibrated to (given, or drawn
+    uniformly from ``config.target_peak_load_transfer``)."""
     if "amplitude_deg" in options:
-        amplitude = float(options["amplitude_deg"]) * DEG
-    else:
-        if "target_peak_load_transfer" in options:
-            target = float(options["target_peak_load_transfer"])
-        else:
-            target = float(rng.uniform(*config.target_peak_load_transfer))
-        calibration = (
-            plant
-            if config.variant == "consistent"
-            else build_plant(speed, vehicle, config.actuator, "consistent", config.dt)
-        )
-        amplitude = target / unit_peak_load_transfer(calibration, unit)
-    manoeuvre = dataclasses.replace(unit, amplitude=float(amplitude))
-    return Episode(
-        plant, manoeuvre, manoeuvre.steering(t_all), manoeuvre.steering_rate(t_all), target
-    )
+        return float(options["amplitude_deg"]) * DEG, None
+    if "target_peak_load_transfer" in options:
+        return None, float(options["target_peak_load_transfer"])
+    return None, float(rng.uniform(*config.target_peak_load_transfer))
 
 
 UNIT_PEAK_CACHE_SIZE = 1024

@@ -20,7 +20,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from truckroll_env import simulation as sim
-from truckroll_env.core import STEP_INFO_KEYS, STEP_INFO_VECTORS, Z_SPEED, TruckBatch, check_action
+from truckroll_env.core import STEP_INFO_KEYS, STEP_INFO_VECTORS, TruckBatch, check_action
 
 #: per-step info arrays of the batched env: the core's step info
 INFO_KEYS: tuple[str, ...] = (*STEP_INFO_KEYS, *STEP_INFO_VECTORS, "speed")
@@ -47,6 +47,9 @@ def check_autoreset_mode(mode: Any) -> AutoresetMode:
 class TruckRollVectorEnv(VectorEnv):
     """N TruckRoll-v0 trucks in arrays. Takes the keyword arguments of :class:`TruckRollEnv`.
 
+    The tandem truck's batched env (:class:`truckroll_env.tandem.vector.TruckRollTandemVectorEnv`)
+    is this class with its own configuration, core and info keys (the class attributes).
+
     :param num_envs: number of trucks N (1 to 65536).
     :param max_episode_steps: truncation after this many steps (default: the episode length,
         ``simulation.EPISODE_SECONDS`` at the env's ``dt``); None: never truncate.
@@ -54,6 +57,12 @@ class TruckRollVectorEnv(VectorEnv):
     :param kwargs: the single env's arguments (``dt``, ``variant``, ``vehicle``, ...), except
         ``render_mode``, which the batched env does not support.
     """
+
+    #: the configuration from the env's keyword arguments, the core, the per-step info keys
+    make_config = staticmethod(sim.config_from_kwargs)
+    core_class: type = TruckBatch
+    info_keys: tuple[str, ...] = INFO_KEYS
+    check_options = staticmethod(sim.check_options)
 
     def __init__(
         self,
@@ -73,7 +82,7 @@ class TruckRollVectorEnv(VectorEnv):
         mode = check_autoreset_mode(autoreset_mode)
         if kwargs.pop("render_mode", None) is not None:
             raise ValueError("the batched TruckRoll env does not render; use the single env")
-        self.config = sim.config_from_kwargs(**kwargs)
+        self.config = self.make_config(**kwargs)
         if isinstance(max_episode_steps, str) and max_episode_steps == "episode":
             max_episode_steps = self.config.episode_steps
         if max_episode_steps is not None and (
@@ -88,7 +97,7 @@ class TruckRollVectorEnv(VectorEnv):
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.metadata = {"autoreset_mode": mode, "render_modes": []}
         self.render_mode = None
-        self.core = TruckBatch(self.config, self.num_envs)
+        self.core = self.core_class(self.config, self.num_envs)
         self.single_action_space = spaces.Box(-1.0, 1.0, (self.config.n_actions,), np.float32)
         self._scales = self.core.observation_scales
         self.single_observation_space = spaces.Box(
@@ -130,7 +139,7 @@ class TruckRollVectorEnv(VectorEnv):
             raise ValueError(
                 f"reset_mask must be a bool array of shape ({self.num_envs},), got {mask!r}"
             )
-        sim.check_options(options)
+        self.check_options(options)
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
@@ -168,8 +177,9 @@ class TruckRollVectorEnv(VectorEnv):
             if self.max_episode_steps is None
             else self.core.step_count >= self.max_episode_steps
         )
-        infos: dict[str, Any] = {key: result[key] for key in INFO_KEYS if key != "speed"}
-        infos["speed"] = self.core.z[:, Z_SPEED].copy()
+        info_keys = self.info_keys
+        infos: dict[str, Any] = {key: result[key] for key in info_keys if key != "speed"}
+        infos["speed"] = self.core.z[:, self.core.layout.z_speed].copy()
         valid = np.ones(self.num_envs, bool)  # which trucks' step infos are real steps
         done = terminated | truncated
         mode = self.metadata["autoreset_mode"]
@@ -179,7 +189,7 @@ class TruckRollVectorEnv(VectorEnv):
             rewards[restart] = 0.0
             terminated[restart] = truncated[restart] = done[restart] = False
             valid[restart] = False
-            for key in INFO_KEYS:
+            for key in info_keys:
                 value = infos[key]
                 infos[key] = np.where(restart.reshape((-1,) + (1,) * (value.ndim - 1)),
                                       np.zeros_like(value), value)  # fmt: skip
@@ -187,15 +197,15 @@ class TruckRollVectorEnv(VectorEnv):
             # Gymnasium's layout: the last step's observation and info under final_*
             infos["final_obs"] = np.where(done[:, None], obs, 0.0).astype(np.float32)
             infos["_final_obs"] = done.copy()
-            infos["final_info"] = {key: infos[key].copy() for key in INFO_KEYS}
-            infos["final_info"].update({f"_{key}": done for key in INFO_KEYS})
+            infos["final_info"] = {key: infos[key].copy() for key in info_keys}
+            infos["final_info"].update({f"_{key}": done for key in info_keys})
             infos["_final_info"] = done.copy()
             obs[done] = self._restart(done)
             valid[done] = False
             self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         else:
             self._needs_reset = done
-        for key in INFO_KEYS:
+        for key in info_keys:
             infos[f"_{key}"] = valid
         return obs, rewards, terminated, truncated, infos
 

@@ -141,6 +141,19 @@ class TandemStepModel:
         rows["v_lat"] = r
         return rows
 
+    def state_map(self, names: Sequence[str]) -> NDArray[np.float64]:
+        """``(len(names), n_plant)``: the named coordinates (plant states or
+        :data:`RELATIVE_OUTPUTS`) as rows on the plant's state (the filters' excluded)."""
+        T = np.zeros((len(names), self.n_plant))
+        for k, name in enumerate(names):
+            if name in self._relative:
+                T[k] = self._relative[name]
+            elif name in self.plant.state_names:
+                T[k, self.plant.state_names.index(name)] = 1.0
+            else:
+                raise ValueError(f"unknown coordinate {name!r}")
+        return T
+
     def _split(self, names: Sequence[str]) -> tuple[list[int], list[int], list[int]]:
         filt = self.filters.output_names
         kinds: tuple[list[int], list[int], list[int]] = ([], [], [])

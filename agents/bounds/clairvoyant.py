@@ -40,14 +40,19 @@ import scipy.sparse as sp
 from agents.bounds.lp import (
     N_STATES,
     PRESSURES,
+    RELIEF_BOX,
     TIE_BREAK,
     LPStats,
     bound_pressures,
     check_options,
     check_positive,
+    check_relief_box,
+    interior_bounds,
     output_rows,
+    relief_limit,
     scaled_plant,
     solve,
+    step_rows,
 )
 from agents.controllers.policy import BasePolicy
 from truckroll_env import simulation as sim
@@ -71,6 +76,12 @@ class BoundResult(LPStats):
     :param susp_roll_f: predicted front suspension roll ``phi - phi_uf`` (rad); ``susp_roll_r``.
     :param phi: predicted body roll (rad).
     :param pressures: predicted ``dP_fl, dP_fr, dP_rl, dP_rr`` (Pa), ``(steps + 1, 4)``.
+    :param substep_pressures: the same at the interior sub-step instants of each step,
+        ``t_k + j dt / K`` (``j = 1 .. K - 1``, ``K`` the env's ``valve_substeps``): ``(steps,
+        K - 1, 4)`` (Pa); bounded like the step ends', so that the env's relief valves stay shut.
+    :param relief_flow: the relaxed-relief form's relief flow per sub-step, as the pressure
+        change it makes on its own (Pa), ``(steps, K, 2)`` for ``dP_f, dP_r``; zeros otherwise.
+    :param relax_relief: whether this is the relaxed-relief form.
     :param susp_roll_max: the travel limit imposed (rad), or None without one.
     :param i_max: the current limit (A); ``P_s`` the relief pressure (Pa).
     :param tie_break: the weight of the L1 tie-break cost.
@@ -87,6 +98,9 @@ class BoundResult(LPStats):
     susp_roll_r: np.ndarray
     phi: np.ndarray
     pressures: np.ndarray
+    substep_pressures: np.ndarray
+    relief_flow: np.ndarray
+    relax_relief: bool
     susp_roll_max: float | None
     i_max: float
     P_s: float
@@ -189,43 +203,45 @@ def clairvoyant_bound(
     t0 = time.perf_counter()
     # scaled variables: x = S xs, u = i_max a (a the normalised current of one axle)
     plant = scaled_plant(episode.plant.model, config)
-    S, As, Bs, ws, Cs, C = plant.S, plant.As, plant.Bs, plant.ws, plant.Cs, plant.C
+    S, Cs, C, K = plant.S, plant.Cs, plant.C, plant.substeps
     delta = steering_sequence(episode, steps)
 
-    # columns: z | xs_1 .. xs_N (N*10) | a+_0 .. a+_{N-1} (N*2) | a-_0 .. (N*2)
+    # dynamics and interior pressures of the chain of steps (lp.step_rows): step k starts from
+    # xs_{k-1} (xs_0 = 0) and ends at xs_k
     N, n = steps, N_STATES
+    rows = step_rows(plant, np.arange(N) - 1, delta, relief=relax_relief)
+    # columns: z | xs_1 .. xs_N (N*10) | a+ (N*2) | a- (N*2) | interior dP (N*2(K-1)) | relief
     ix, nx = 1, N * n
     ip, nu = ix + nx, N * 2
     im = ip + nu
-    ir, nr = im + nu, (N * 2 if relax_relief else 0)
-    n_var = ir + nr
-
-    # dynamics: xs_{k+1} - As xs_k - Bs (a+_k - a-_k) = ws delta_k, k = 0..N-1 (xs_0 = 0)
-    X = sp.eye(nx, format="csr") - sp.kron(sp.eye(N, k=-1), sp.csr_matrix(As), format="csr")
-    U = sp.kron(sp.eye(N), sp.csr_matrix(Bs), format="csr")
-    blocks = [sp.csr_matrix((nx, 1)), X, -U, U]
-    if relax_relief:  # xs_{k+1} = ... + r_k on the two pressure rows
-        E_dP = np.zeros((n, 2))
-        E_dP[list(PRESSURES), [0, 1]] = 1.0
-        blocks.append(-sp.kron(sp.eye(N), sp.csr_matrix(E_dP), format="csr"))
+    iq = im + nu
+    ir = iq + rows.n_interior
+    n_var = ir + rows.n_relief
+    blocks = [sp.csr_matrix((rows.X.shape[0], 1)), rows.X, rows.U, -rows.U, rows.Pint]
+    if rows.R is not None:
+        blocks.append(rows.R)
     A_eq = sp.hstack(blocks, format="csr")
-    b_eq = (delta[:, None] * ws[None, :]).reshape(-1)
+    b_eq = rows.b
 
     # peak: +-R_{f,r}(xs_k) - z <= 0, k = 1..N; travel: +-s_{f,r}(xs_k) <= limit
     G, z_col, b_row = output_rows(Cs, limit, N)
     Z = sp.csr_matrix(np.tile(z_col, (N, 1)))  # one peak z for the whole episode
-    A_ub = sp.hstack([Z, G, sp.csr_matrix((G.shape[0], 2 * nu + nr))], format="csr")
+    A_ub = sp.hstack([Z, G, sp.csr_matrix((G.shape[0], n_var - ip))], format="csr")
     b_ub = np.tile(b_row, N)
 
-    # bounds: z >= 0; relief |dP| <= P_s (1 - margin) on the pressure states; 0 <= a+-  <= 1
+    # bounds: z >= 0; relief |dP| <= P_s (1 - margin) on the pressure states and at every
+    # interior sub-step instant (exactly P_s in the relaxed form); 0 <= a+- <= 1
+    fraction = relief_limit(relax_relief)
     lower = np.full(n_var, -np.inf)
     upper = np.full(n_var, np.inf)
     lower[0] = 0.0
-    bound_pressures(lower, upper, ix, ix + nx, P_s, S)
-    lower[ip:ir], upper[ip:ir] = 0.0, 1.0
+    bound_pressures(lower, upper, ix, ix + nx, P_s, S, fraction)
+    interior_bounds(lower, upper, iq, ir, fraction * P_s / S[PRESSURES[0]])
+    lower[ip:iq], upper[ip:iq] = 0.0, 1.0
+    lower[ir:], upper[ir:] = -RELIEF_BOX, RELIEF_BOX
     cost = np.zeros(n_var)
     cost[0] = 1.0
-    cost[ip:ir] = 2.0 * tie_break  # each axle's current drives two actuators
+    cost[ip:iq] = 2.0 * tie_break  # each axle's current drives two actuators
     build_time = time.perf_counter() - t0
 
     res, solve_time = solve(cost, A_ub, b_ub, A_eq, b_eq, lower, upper, method)
@@ -236,13 +252,16 @@ def clairvoyant_bound(
             f"amplitude {np.degrees(episode.manoeuvre.amplitude):.3g} deg, travel limit "
             f"{'none' if limit is None else f'{np.degrees(limit):.3g} deg'}"
         )
+    relief = res.x[ir:].reshape(N, K, 2) if relax_relief else np.zeros((N, K, 2))
+    check_relief_box(relief)
 
     xs = np.vstack([np.zeros(n), res.x[ix : ix + nx].reshape(N, n)])
-    a = res.x[ip:im].reshape(N, 2) - res.x[im:ir].reshape(N, 2)
+    a = res.x[ip:im].reshape(N, 2) - res.x[im:iq].reshape(N, 2)
     actions = np.clip(np.column_stack([-a[:, 0], a[:, 0], -a[:, 1], a[:, 1]]), -1.0, 1.0)
     x = xs * S[None, :]
     outputs = x @ C.T
     pressures = np.column_stack([-x[:, 6], x[:, 6], -x[:, 8], x[:, 8]])
+    inner = res.x[iq:ir].reshape(N, K - 1, 2) * S[PRESSURES[0]]
     R = outputs[:, :2]
     return BoundResult(
         peak=float(np.abs(R).max()),
@@ -255,6 +274,10 @@ def clairvoyant_bound(
         susp_roll_r=outputs[:, 3].copy(),
         phi=x[:, 2].copy(),
         pressures=pressures,
+        substep_pressures=np.stack([-inner[..., 0], inner[..., 0], -inner[..., 1],
+                                    inner[..., 1]], axis=-1),  # fmt: skip
+        relief_flow=relief * P_s,
+        relax_relief=bool(relax_relief),
         status=int(res.status),
         message=str(res.message),
         solve_time=solve_time,

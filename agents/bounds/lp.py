@@ -11,6 +11,10 @@ are of order one. This module writes once what they share:
 * :func:`output_rows`: the peak rows ``+-R(xs) - z <= 0`` and the travel rows
   ``+-s(xs) <= limit`` of one block of states;
 * :func:`bound_pressures`: the relief constraint ``|dP| <= P_s`` as bounds of the pressure columns;
+* :func:`step_rows`: the dynamics of every block of states from its parent block, and the
+  pressures at the interior sub-step instants of every step (the instants at which the env
+  decides whether a relief valve opens), with, for the relaxed-relief form, a relief flow per
+  sub-step;
 * :func:`solve`: HiGHS through ``scipy.optimize.linprog``, with simplex where the interior point
   meets numerical trouble;
 * :class:`LPStats`: the size, times and status every result reports.
@@ -28,7 +32,7 @@ import scipy.optimize
 import scipy.sparse as sp
 
 from truckroll_env import simulation as sim
-from truckroll_env.model import AXLE_STATE_NAMES, TruckModel, state_index
+from truckroll_env.model import AXLE_MAP, AXLE_STATE_NAMES, TruckModel, state_index, zoh
 from truckroll_env.params import VehicleParams
 
 #: Relative margin kept under ``P_s`` by the relief constraint and under the travel limit, so that
@@ -39,6 +43,12 @@ RELIEF_MARGIN = 1e-6
 #: over the four actuators and all steps) is added to the peak.
 TIE_BREAK = 1e-6
 HIGHS_METHODS = ("highs-ipm", "highs-ds", "highs")
+
+#: Bound (in ``P_s`` per sub-step) of the relaxed-relief form's relief flow: the pressure change
+#: one sub-step's relief flow makes on its own. The env's relief flow is whatever holds a pressure
+#: at the setting, bounded by the valve's and the piston's flows; every solve checks that no
+#: optimum reaches this box (so that it is the optimum without the box too).
+RELIEF_BOX = 20.0
 
 #: states of the antisymmetric model
 N_STATES = len(AXLE_STATE_NAMES)
@@ -69,6 +79,16 @@ class ScaledPlant:
     :param As: scaled state matrix; ``Bs`` input matrix, ``(10, 2)``; ``ws`` steering column.
     :param Cs: the outputs ``R_f, R_r, s_f, s_r`` (``s = phi - phi_u``, rad) per scaled state.
     :param C: the same per physical state.
+    :param substeps: ``K``, the env's ``valve_substeps``: the sub-steps of a control step.
+    :param Phi: ``(K - 1, 2, 10)`` the scaled pressures ``dP_f, dP_r`` at the interior sub-step
+        instants ``t_k + j dt / K`` (``j = 1 .. K - 1``) per scaled state at ``t_k`` (the exact
+        zero-order hold over ``j dt / K``); ``Gam`` ``(K - 1, 2, 2)`` per normalised current,
+        ``gam`` ``(K - 1, 2)`` per rad of steering held over the step.
+    :param Q_end: ``(K, 10, 2)`` the scaled state at the step's end per unit relief flow held over
+        sub-step ``i`` (``i = 0 .. K - 1``), in the relaxed-relief form's units: one unit of flow
+        over a sub-step changes that pressure by ``P_s`` on its own.
+    :param Q_int: ``(K - 1, K, 2, 2)`` the scaled pressures at interior instant ``j`` per unit
+        relief flow held over sub-step ``i`` (zero for ``i >= j``: a flow acts only after it).
     """
 
     S: np.ndarray
@@ -77,6 +97,12 @@ class ScaledPlant:
     ws: np.ndarray
     Cs: np.ndarray
     C: np.ndarray
+    substeps: int
+    Phi: np.ndarray
+    Gam: np.ndarray
+    gam: np.ndarray
+    Q_end: np.ndarray
+    Q_int: np.ndarray
 
 
 def scaled_plant(
@@ -96,13 +122,53 @@ def scaled_plant(
     if np.any(D1) or np.any(D2):  # pragma: no cover - a model change would break the LP's timing
         raise RuntimeError("R and suspension roll must be functions of the state alone")
     S = axle_scales(config, vehicle)
+    i_max = config.actuator.i_max
+    K = int(config.valve_substeps)
+    h = config.dt / K
+    P = list(PRESSURES)
+    # the pressures at the interior sub-step instants: the exact ZOH over j h, as the env's step
+    # product samples them (truckroll_env.dynamics.step_matrix)
+    Phi = np.zeros((K - 1, 2, N_STATES))
+    Gam = np.zeros((K - 1, 2, 2))
+    gam = np.zeros((K - 1, 2))
+    for j in range(1, K):
+        Aj, B1j, B2j = reduced.discretize(j * h)
+        Phi[j - 1] = (Aj * S[None, :] / S[:, None])[P]
+        Gam[j - 1] = (B2j * i_max / S[:, None])[P]
+        gam[j - 1] = (B1j[:, 0] / S)[P]
+    # a relief flow into each reduced pressure, held over one sub-step (the relaxed form): the
+    # extra inflow input of the model's hydraulic system, projected as the currents are
+    A_h, B_h = model.hydraulic_system()
+    inflow = AXLE_MAP.projection @ B_h[:, 5:9] @ AXLE_MAP.expansion  # (10, 2)
+    if not np.allclose(AXLE_MAP.projection @ A_h @ AXLE_MAP.lift_matrix, reduced.A,
+                       rtol=1e-9, atol=1e-9 * np.abs(reduced.A).max()):  # fmt: skip
+        raise RuntimeError("the hydraulic system does not reduce to the antisymmetric model")
+    Ah, Bq = zoh(reduced.A, inflow, h)
+    Gq = Bq / S[:, None]  # scaled state per m^3/s held over a sub-step
+    unit = np.array([Gq[P[0], 0], Gq[P[1], 1]])  # its own pressure's change per m^3/s
+    Gq = Gq / unit[None, :]  # one unit: a change of P_s (one scaled unit) on its own
+    Ahs = Ah * S[None, :] / S[:, None]
+    powers = [np.eye(N_STATES)]
+    for _ in range(K):
+        powers.append(Ahs @ powers[-1])
+    Q_end = np.stack([powers[K - 1 - i] @ Gq for i in range(K)])
+    Q_int = np.zeros((K - 1, K, 2, 2))
+    for j in range(1, K):
+        for i in range(j):
+            Q_int[j - 1, i] = (powers[j - 1 - i] @ Gq)[P]
     return ScaledPlant(
         S=S,
         As=Ad * S[None, :] / S[:, None],
-        Bs=Bd2 * config.actuator.i_max / S[:, None],
+        Bs=Bd2 * i_max / S[:, None],
         ws=Bd1[:, 0] / S,
         Cs=C * S[None, :],
         C=C,
+        substeps=K,
+        Phi=Phi,
+        Gam=Gam,
+        gam=gam,
+        Q_end=Q_end,
+        Q_int=Q_int,
     )
 
 
@@ -132,19 +198,143 @@ def output_rows(
 
 
 def bound_pressures(
-    lower: np.ndarray, upper: np.ndarray, start: int, stop: int, P_s: float, S: np.ndarray
+    lower: np.ndarray,
+    upper: np.ndarray,
+    start: int,
+    stop: int,
+    P_s: float,
+    S: np.ndarray,
+    fraction: float = 1.0 - RELIEF_MARGIN,
 ) -> None:
     """Bound the pressure columns of the state blocks in ``lower[start:stop]``, ``upper[...]``
-    to ``|dP| <= P_s (1 - RELIEF_MARGIN)``: the relief valves never open.
+    to ``|dP| <= fraction P_s`` (default ``P_s (1 - RELIEF_MARGIN)``: the relief valves never
+    open).
 
     :param start: the first state column; the blocks of :data:`N_STATES` columns follow.
     :param stop: one past the last state column.
     :param P_s: the relief pressure (Pa); ``S`` the state scales.
+    :param fraction: the bound in ``P_s`` (:func:`relief_limit`).
     """
-    relief = P_s * (1.0 - RELIEF_MARGIN)
+    relief = P_s * fraction
     for j in PRESSURES:
         lower[start + j : stop : N_STATES] = -relief / S[j]
         upper[start + j : stop : N_STATES] = relief / S[j]
+
+
+@dataclass(frozen=True, eq=False)
+class StepRows:
+    """The equality rows of the dynamics of ``M`` blocks (steps, or tree nodes), by column group.
+
+    Rows: per block its 10 state rows, then ``2 (K - 1)`` interior-pressure rows. Columns: the
+    blocks' states ``xs`` (``M 10``), their normalised currents ``a`` (``M 2``: the caller puts
+    ``+U`` on ``a+`` and ``-U`` on ``a-``), the interior pressures ``p`` (``M 2 (K - 1)``, scaled
+    by ``P_s``) and, in the relaxed-relief form, the relief flows ``r`` (``M 2 K``).
+
+    :param X: rows on ``xs``; ``U`` on ``a``; ``Pint`` on ``p``; ``R`` on ``r`` (or None).
+    :param b: the right-hand side (the steering's terms).
+    """
+
+    X: sp.csr_matrix
+    U: sp.csr_matrix
+    Pint: sp.csr_matrix
+    R: sp.csr_matrix | None
+    b: np.ndarray
+
+    @property
+    def n_interior(self) -> int:
+        """Interior-pressure columns (``M 2 (K - 1)``)."""
+        return int(self.Pint.shape[1])
+
+    @property
+    def n_relief(self) -> int:
+        """Relief-flow columns (0 without relief)."""
+        return 0 if self.R is None else int(self.R.shape[1])
+
+
+def step_rows(
+    plant: ScaledPlant, parent: np.ndarray, steering: np.ndarray, relief: bool = False
+) -> StepRows:
+    """The dynamics of every block from its parent, and its step's interior pressures.
+
+    Block ``g`` holds the state at the end of its step, its current ``a_g`` and steering ``w_g``
+    (held over the step); its step starts from the state of block ``parent[g]`` (``-1``: from
+    rest, ``xs = 0``). Rows, per block:
+
+    * ``xs_g - As xs_parent - Bs a_g [- sum_i Q_end[i] r_g,i] = ws w_g`` (10 rows);
+    * ``p_g,j - Phi_j xs_parent - Gam_j a_g [- sum_{i<j} Q_int[j,i] r_g,i] = gam_j w_g``,
+      ``j = 1 .. K - 1`` (2 rows each): the pressures at the instants ``t + j dt / K``, which
+      :func:`bound_pressures` then bounds like the step ends' (:func:`interior_bounds`).
+
+    A chain (one episode) is ``parent = [-1, 0, 1, ...]``.
+
+    :param plant: the scaled plant (:func:`scaled_plant`), its sub-steps ``K`` the env's.
+    :param parent: ``(M,)`` ints, each block's parent block or -1.
+    :param steering: ``(M,)`` the steering held over each block's step (rad).
+    :param relief: add the relaxed-relief form's relief flow per sub-step (``r``, ``2 K`` per
+        block, in ``P_s`` per sub-step: :data:`RELIEF_BOX`).
+    """
+    parent = np.asarray(parent, dtype=np.int64)
+    M, n, K = parent.size, N_STATES, plant.substeps
+    child = np.flatnonzero(parent >= 0)
+    Par = sp.csr_matrix((np.ones(child.size), (child, parent[child])), shape=(M, M))
+    n_int = 2 * (K - 1)
+    # state rows
+    X_state = sp.eye(M * n, format="csr") - sp.kron(Par, sp.csr_matrix(plant.As), format="csr")
+    U_state = -sp.kron(sp.eye(M), sp.csr_matrix(plant.Bs), format="csr")
+    # interior pressure rows (2 per interior instant)
+    Phi = plant.Phi.reshape(n_int, n)
+    Gam = plant.Gam.reshape(n_int, 2)
+    X_int = -sp.kron(Par, sp.csr_matrix(Phi), format="csr")
+    U_int = -sp.kron(sp.eye(M), sp.csr_matrix(Gam), format="csr")
+    I_int = sp.eye(M * n_int, format="csr")
+    w = np.asarray(steering, dtype=float)
+    b = np.concatenate([(w[:, None] * plant.ws[None, :]), (w[:, None] * plant.gam.reshape(1, -1))],
+                       axis=1)  # fmt: skip
+    # order the rows block by block: [10 state rows, n_int interior rows] per block
+    order = _interleave(M, n, n_int)
+    X = sp.vstack([X_state, X_int], format="csr")[order]
+    U = sp.vstack([U_state, U_int], format="csr")[order]
+    Pint = sp.vstack([sp.csr_matrix((M * n, M * n_int)), I_int], format="csr")[order]
+    R = None
+    if relief:
+        Q_end = np.concatenate(list(plant.Q_end), axis=1)  # (10, 2 K): [r_0, r_1, ...]
+        Q_int = plant.Q_int.transpose(0, 2, 1, 3).reshape(n_int, 2 * K)
+        R = sp.vstack([-sp.kron(sp.eye(M), sp.csr_matrix(Q_end), format="csr"),
+                       -sp.kron(sp.eye(M), sp.csr_matrix(Q_int), format="csr")],
+                      format="csr")[order]  # fmt: skip
+    return StepRows(X=X, U=U, Pint=Pint, R=R, b=b.reshape(-1))
+
+
+def _interleave(M: int, n: int, n_int: int) -> np.ndarray:
+    """The row order that puts block ``g``'s ``n`` state rows and ``n_int`` interior rows together
+    (the stacked rows hold all state rows first)."""
+    state = np.arange(M * n).reshape(M, n)
+    interior = M * n + np.arange(M * n_int).reshape(M, n_int)
+    return np.hstack([state, interior]).reshape(-1)
+
+
+def interior_bounds(
+    lower: np.ndarray, upper: np.ndarray, start: int, stop: int, P_s_scaled: float
+) -> None:
+    """Bound the interior-pressure columns ``lower[start:stop]`` to ``+-P_s_scaled``."""
+    lower[start:stop], upper[start:stop] = -P_s_scaled, P_s_scaled
+
+
+def relief_limit(relaxed: bool) -> float:
+    """The pressure bound of a form, in ``P_s``: just under it with the valves shut (so that a
+    replay never opens one), exactly ``P_s`` in the relaxed form (a floor: the env's relief holds
+    the pressure at exactly ``P_s``)."""
+    return 1.0 if relaxed else 1.0 - RELIEF_MARGIN
+
+
+def check_relief_box(r: np.ndarray) -> None:
+    """:raises RuntimeError: if an optimum's relief flow reaches :data:`RELIEF_BOX` (then it is
+    not the optimum of the form without the box)."""
+    if r.size and np.abs(r).max() > RELIEF_BOX * (1.0 - 1e-6):
+        raise RuntimeError(
+            f"the relaxed optimum's relief flow reaches the box RELIEF_BOX = {RELIEF_BOX} P_s per "
+            "sub-step: raise it"
+        )
 
 
 def check_options(tie_break: Any, method: Any) -> None:

@@ -37,13 +37,18 @@ import scipy.sparse as sp
 from agents.bounds.lp import (
     N_STATES,
     PRESSURES,
+    RELIEF_BOX,
     TIE_BREAK,
     LPStats,
     bound_pressures,
     check_options,
+    check_relief_box,
+    interior_bounds,
     output_rows,
+    relief_limit,
     scaled_plant,
     solve,
+    step_rows,
 )
 from agents.bounds.scenarios import EQUAL_TOL, ScenarioSet
 from truckroll_env import simulation as sim
@@ -349,42 +354,39 @@ def _solve_tree(
     tree = build_tree(steering, P, rates)
     M = tree.n_nodes
     m = scaled_plant(plant.model, config, vehicle=plant.model.vehicle)
-    As, Bs, ws, Cs, Sc = m.As, m.Bs, m.ws, m.Cs, m.S
+    Cs, Sc = m.Cs, m.S
     act = config.actuator
     limit = config.vehicle.susp_roll_max if travel_limit else None
 
-    # columns: xs (M n) | a+ (M 2) | a- (M 2) | m (M)
-    ix, ip = 0, M * n
-    im = ip + 2 * M
-    iz = im + 2 * M
-    ir = iz + M
-    n_var = ir
-
-    has_parent = tree.parent >= 0
-    child = np.flatnonzero(has_parent)
-    Pmat = sp.csr_matrix(
-        (np.ones(child.size), (child, tree.parent[child])), shape=(M, M)
-    )  # node -> its parent
-    X = sp.eye(M * n, format="csr") - sp.kron(Pmat, sp.csr_matrix(As), format="csr")
-    U = sp.kron(sp.eye(M), sp.csr_matrix(Bs), format="csr")
-    A_eq = sp.hstack([X, -U, U, sp.csr_matrix((M * n, M))], format="csr")
     # steering of each node at its own step (equal within the node)
     step_of = np.repeat(np.arange(N), np.diff(tree.offsets))
     member = np.zeros(M, dtype=np.int64)
     member[tree.node_of.T.reshape(-1)] = np.tile(np.arange(S_n), N)
     w_node = steering[member, step_of]
-    b_eq = (w_node[:, None] * ws[None, :]).reshape(-1)
-    if relax_relief:
-        # a free relief flow r in the pressure rows (dP_{k+1} = ... + r_k, |dP| <= P_s) makes
-        # those rows say nothing: drop them (and r) rather than carry free columns, which stall
-        # the interior-point solver (measured: status 4 on the 30-scenario library)
-        kept = np.flatnonzero(~np.isin(np.arange(M * n) % n, PRESSURES))
-        A_eq, b_eq = A_eq[kept], b_eq[kept]
+    # each node's step from its parent's state, and its interior sub-step pressures (lp.step_rows)
+    rows = step_rows(m, tree.parent, w_node, relief=relax_relief)
+
+    # columns: xs (M n) | a+ (M 2) | a- (M 2) | m (M) | interior dP (M 2(K-1)) | relief (M 2K)
+    ix, ip = 0, M * n
+    im = ip + 2 * M
+    iz = im + 2 * M
+    ir = iz + M
+    iq = ir
+    irl = iq + rows.n_interior
+    n_var = irl + rows.n_relief
+
+    child = np.flatnonzero(tree.parent >= 0)
+    blocks = [rows.X, rows.U, -rows.U, sp.csr_matrix((rows.X.shape[0], M)), rows.Pint]
+    if rows.R is not None:
+        blocks.append(rows.R)
+    A_eq = sp.hstack(blocks, format="csr")
+    b_eq = rows.b
 
     # per node: +-R_{f,r}(xs) - m <= 0, +-s_{f,r}(xs) <= limit; per child: m_parent - m <= 0
     G, z_col, b_row = output_rows(Cs, limit, M)
     Z = sp.kron(sp.eye(M), sp.csr_matrix(z_col), format="csr")  # each node its running peak m
-    per_node = sp.hstack([G, sp.csr_matrix((G.shape[0], 4 * M)), Z])
+    per_node = sp.hstack([G, sp.csr_matrix((G.shape[0], 4 * M)), Z,
+                          sp.csr_matrix((G.shape[0], n_var - ir))])  # fmt: skip
     run = sp.csr_matrix(
         (np.r_[np.ones(child.size), -np.ones(child.size)],
          (np.r_[np.arange(child.size), np.arange(child.size)],
@@ -394,9 +396,12 @@ def _solve_tree(
     A_ub = sp.vstack([per_node, run], format="csr")
     b_ub = np.r_[np.tile(b_row, M), np.zeros(child.size)]
 
+    fraction = relief_limit(relax_relief)
     lower = np.full(n_var, -np.inf)
     upper = np.full(n_var, np.inf)
-    bound_pressures(lower, upper, ix, ip, act.P_s, Sc)
+    bound_pressures(lower, upper, ix, ip, act.P_s, Sc, fraction)
+    interior_bounds(lower, upper, iq, irl, fraction * act.P_s / Sc[PRESSURES[0]])
+    lower[irl:], upper[irl:] = -RELIEF_BOX, RELIEF_BOX
     lower[ip:iz], upper[ip:iz] = 0.0, 1.0
     if zero_until_seen:
         for base in (ip, im):
@@ -418,6 +423,7 @@ def _solve_tree(
             f"{'inf' if P is None else P} steps"
         )
 
+    check_relief_box(res.x[irl:])
     xs = res.x[ix:ip].reshape(M, n)
     a = res.x[ip:im].reshape(M, 2) - res.x[im:iz].reshape(M, 2)
     x_scn = np.zeros((S_n, N + 1, n))

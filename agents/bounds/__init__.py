@@ -5,9 +5,7 @@
 * :mod:`~agents.bounds.clairvoyant`: the clairvoyant bound of one episode, its replay through the
   env, and open-loop sequences on the simulator core;
 * :mod:`~agents.bounds.scenarios`: scenario sets (drawn, mirrored, the fixed library);
-* :mod:`~agents.bounds.preview`: the causal and preview bounds over a scenario set;
-* :mod:`~agents.bounds.relief_clip`: the exact bound with the env's relief clip (a MILP, short
-  cases only).
+* :mod:`~agents.bounds.preview`: the causal and preview bounds over a scenario set.
 
 Run ``python -m agents.bounds`` (one case, or ``--suite``) and ``python -m agents.bounds preview``.
 A new bound is a module here on :mod:`agents.bounds.lp`. Bounds import ``truckroll_env``, the

@@ -5,8 +5,10 @@ minimise the peak ``z = max_k max(|R_f,k|, |R_r,k|)`` over the episode, knowing 
 steering, on the env's own discrete plant and within the env's limits:
 
 * the valve current ``|i_j,k| <= i_max``;
-* the relief pressure ``|dP_j,k| <= P_s`` at every step, as a constraint, so that the env's relief
-  clip never acts on the optimal sequence (the plant stays linear);
+* the relief pressure ``|dP_j| <= P_s`` at every step's end and at every interior sub-step
+  instant ``t_k + j dt / K`` (``K`` the env's ``valve_substeps``), as a constraint: the instants
+  at which the env decides whether a relief valve opens, so that no relief valve ever opens on
+  the optimal sequence and every step is the env's one exact product (the plant stays linear);
 * the suspension travel ``|phi_k - phi_u,k| <= susp_roll_max`` per axle at every step.
 
 It is a linear program (scipy's HiGHS, built by :mod:`agents.bounds.lp`), on the antisymmetric
@@ -16,10 +18,11 @@ It is a linear program (scipy's HiGHS, built by :mod:`agents.bounds.lp`), on the
 :class:`ReplayPolicy` replays the optimum through the env like any policy;
 :func:`simulate_actions` steps any open-loop sequence through the simulator core.
 
-Caveat: the bound is over sequences that keep the relief valves shut. The env's relief clip is an
-instantaneous pressure reset the LP excludes, and a sequence that uses it does 13-16 % better
-in the env (:func:`agents.bounds.relief_clip.relief_clip_bound`, an exact MILP for short cases).
-``relax_relief=True`` gives a looser bound that is valid for every env policy.
+The bound is over sequences that keep the relief valves shut: "inside the physics". A policy
+that opens them acts on the truck in a way the LP excludes (the pressure held at ``P_s`` while the
+excess flow leaves); ``relax_relief=True`` gives the floor for every policy, relief valves open or
+shut: the actuators as force sources bounded by ``A_p P_s`` at every instant
+(:func:`agents.bounds.lp.force_source_plant`), loose because it ignores the valve.
 
 Run ``python -m agents.bounds --manoeuvre dlc --speed-kmh 80 --amplitude-deg 2.2``; the causal
 and preview bounds over a scenario set (:mod:`agents.bounds.preview`) are
@@ -38,18 +41,18 @@ import numpy as np
 import scipy.sparse as sp
 
 from agents.bounds.lp import (
-    N_STATES,
+    FORCE_SUBSTEPS,
     PRESSURES,
-    RELIEF_BOX,
     TIE_BREAK,
     LPStats,
-    bound_pressures,
+    block_bounds,
+    block_columns,
+    block_equalities,
     check_options,
     check_positive,
-    check_relief_box,
-    interior_bounds,
+    force_source_plant,
+    force_source_rows,
     output_rows,
-    relief_limit,
     scaled_plant,
     solve,
     step_rows,
@@ -76,12 +79,13 @@ class BoundResult(LPStats):
     :param susp_roll_f: predicted front suspension roll ``phi - phi_uf`` (rad); ``susp_roll_r``.
     :param phi: predicted body roll (rad).
     :param pressures: predicted ``dP_fl, dP_fr, dP_rl, dP_rr`` (Pa), ``(steps + 1, 4)``.
-    :param substep_pressures: the same at the interior sub-step instants of each step,
-        ``t_k + j dt / K`` (``j = 1 .. K - 1``, ``K`` the env's ``valve_substeps``): ``(steps,
-        K - 1, 4)`` (Pa); bounded like the step ends', so that the env's relief valves stay shut.
-    :param relief_flow: the relaxed-relief form's relief flow per sub-step, as the pressure
-        change it makes on its own (Pa), ``(steps, K, 2)`` for ``dP_f, dP_r``; zeros otherwise.
-    :param relax_relief: whether this is the relaxed-relief form.
+    :param substep_pressures: strict form: the same at the interior sub-step instants of each
+        step, ``t_k + j dt / K`` (``j = 1 .. K - 1``, ``K`` the env's ``valve_substeps``),
+        ``(steps, K - 1, 4)`` (Pa), bounded like the step ends', so that the env's relief valves
+        stay shut; relaxed form: the mean pressure of each of its sub-steps, ``(steps,
+        force_substeps, 4)`` (Pa), and ``pressures`` past ``k = 0`` is NaN (not a variable).
+    :param relax_relief: whether this is the relaxed-relief form (the actuators as force
+        sources: it has no currents, and ``actions`` are zeros).
     :param susp_roll_max: the travel limit imposed (rad), or None without one.
     :param i_max: the current limit (A); ``P_s`` the relief pressure (Pa).
     :param tie_break: the weight of the L1 tie-break cost.
@@ -99,7 +103,6 @@ class BoundResult(LPStats):
     phi: np.ndarray
     pressures: np.ndarray
     substep_pressures: np.ndarray
-    relief_flow: np.ndarray
     relax_relief: bool
     susp_roll_max: float | None
     i_max: float
@@ -163,6 +166,7 @@ def clairvoyant_bound(
     tie_break: float = TIE_BREAK,
     method: str = "highs-ipm",
     relax_relief: bool = False,
+    force_substeps: int = FORCE_SUBSTEPS,
 ) -> BoundResult:
     """The current sequence of least peak ``max(|R_f|, |R_r|)``, knowing the future steering.
 
@@ -180,10 +184,11 @@ def clairvoyant_bound(
         L1 norm (measured: 1e-5 at most on the suite). 0 disables it.
     :param method: the HiGHS solver of ``linprog``: ``"highs-ipm"`` (default, interior point with
         crossover: about 3 times faster here than simplex), ``"highs-ds"`` or ``"highs"``.
-    :param relax_relief: a diagnostic: let a free "relief flow" reset the pressures at every step
-        (within ``|dP| <= P_s``). Every trajectory of the env's relief clip is feasible then, so its
-        peak is a lower bound even for policies that open the relief valves; its actions are not
-        replayable (the env's clip is not that free).
+    :param relax_relief: the floor for every policy, relief valves open or shut: the actuators as
+        force sources, ``|dP(t)| <= P_s`` at every instant and the valve ignored
+        (:func:`agents.bounds.lp.force_source_plant`). It has no currents to replay.
+    :param force_substeps: the relaxed form's resolution, sub-steps per step over which the
+        mean pressure is a variable (a floor at every value; finer is tighter).
     :return: the optimum and its predicted time histories.
     :raises ValueError: on a bad argument (naming it and its value).
     :raises RuntimeError: if HiGHS does not find an optimum (naming its status), e.g. when the
@@ -203,45 +208,37 @@ def clairvoyant_bound(
     t0 = time.perf_counter()
     # scaled variables: x = S xs, u = i_max a (a the normalised current of one axle)
     plant = scaled_plant(episode.plant.model, config)
-    S, Cs, C, K = plant.S, plant.Cs, plant.C, plant.substeps
     delta = steering_sequence(episode, steps)
-
-    # dynamics and interior pressures of the chain of steps (lp.step_rows): step k starts from
-    # xs_{k-1} (xs_0 = 0) and ends at xs_k
-    N, n = steps, N_STATES
-    rows = step_rows(plant, np.arange(N) - 1, delta, relief=relax_relief)
-    # columns: z | xs_1 .. xs_N (N*10) | a+ (N*2) | a- (N*2) | interior dP (N*2(K-1)) | relief
-    ix, nx = 1, N * n
-    ip, nu = ix + nx, N * 2
-    im = ip + nu
-    iq = im + nu
-    ir = iq + rows.n_interior
-    n_var = ir + rows.n_relief
-    blocks = [sp.csr_matrix((rows.X.shape[0], 1)), rows.X, rows.U, -rows.U, rows.Pint]
-    if rows.R is not None:
-        blocks.append(rows.R)
-    A_eq = sp.hstack(blocks, format="csr")
+    N = steps
+    # the chain of steps (step k from step k - 1's end, the first from rest), in the form asked
+    if relax_relief:
+        forces = force_source_plant(episode.plant.model, config, force_substeps)
+        rows = force_source_rows(forces, np.arange(N) - 1, delta)
+    else:
+        rows = step_rows(plant, np.arange(N) - 1, delta)
+    n = rows.n_state
+    # columns: z | the states of steps 1..N | a+ | a- (strict) | the form's extra groups
+    cols = block_columns(rows, N, 1)
+    n_var = cols["end"].start
+    A_eq = block_equalities(rows, sp.csr_matrix((rows.n_rows, 1)))
     b_eq = rows.b
+    ix = cols["states"].start
 
     # peak: +-R_{f,r}(xs_k) - z <= 0, k = 1..N; travel: +-s_{f,r}(xs_k) <= limit
-    G, z_col, b_row = output_rows(Cs, limit, N)
+    G, z_col, b_row = output_rows(rows.Cs, limit, N)
     Z = sp.csr_matrix(np.tile(z_col, (N, 1)))  # one peak z for the whole episode
-    A_ub = sp.hstack([Z, G, sp.csr_matrix((G.shape[0], n_var - ip))], format="csr")
+    A_ub = sp.hstack([Z, G, sp.csr_matrix((G.shape[0], n_var - ix - N * n))], format="csr")
     b_ub = np.tile(b_row, N)
 
-    # bounds: z >= 0; relief |dP| <= P_s (1 - margin) on the pressure states and at every
-    # interior sub-step instant (exactly P_s in the relaxed form); 0 <= a+- <= 1
-    fraction = relief_limit(relax_relief)
+    # bounds: z >= 0; the form's own (pressures, currents, means, slack)
     lower = np.full(n_var, -np.inf)
     upper = np.full(n_var, np.inf)
     lower[0] = 0.0
-    bound_pressures(lower, upper, ix, ix + nx, P_s, S, fraction)
-    interior_bounds(lower, upper, iq, ir, fraction * P_s / S[PRESSURES[0]])
-    lower[ip:iq], upper[ip:iq] = 0.0, 1.0
-    lower[ir:], upper[ir:] = -RELIEF_BOX, RELIEF_BOX
+    block_bounds(rows, cols, lower, upper)
     cost = np.zeros(n_var)
     cost[0] = 1.0
-    cost[ip:iq] = 2.0 * tie_break  # each axle's current drives two actuators
+    if not relax_relief:
+        cost[cols["a+"]] = cost[cols["a-"]] = 2.0 * tie_break  # an axle's current drives two
     build_time = time.perf_counter() - t0
 
     res, solve_time = solve(cost, A_ub, b_ub, A_eq, b_eq, lower, upper, method)
@@ -252,17 +249,25 @@ def clairvoyant_bound(
             f"amplitude {np.degrees(episode.manoeuvre.amplitude):.3g} deg, travel limit "
             f"{'none' if limit is None else f'{np.degrees(limit):.3g} deg'}"
         )
-    relief = res.x[ir:].reshape(N, K, 2) if relax_relief else np.zeros((N, K, 2))
-    check_relief_box(relief)
 
-    xs = np.vstack([np.zeros(n), res.x[ix : ix + nx].reshape(N, n)])
-    a = res.x[ip:im].reshape(N, 2) - res.x[im:iq].reshape(N, 2)
-    actions = np.clip(np.column_stack([-a[:, 0], a[:, 0], -a[:, 1], a[:, 1]]), -1.0, 1.0)
-    x = xs * S[None, :]
-    outputs = x @ C.T
-    pressures = np.column_stack([-x[:, 6], x[:, 6], -x[:, 8], x[:, 8]])
-    inner = res.x[iq:ir].reshape(N, K - 1, 2) * S[PRESSURES[0]]
+    S = plant.S
+    y = np.vstack([np.zeros(n), res.x[cols["states"]].reshape(N, n)])
+    x = y * S[None, :n]
+    outputs = (y @ rows.Cs.T)
     R = outputs[:, :2]
+    K = plant.substeps
+    if relax_relief:
+        a = np.zeros((N, 2))
+        pressures = np.full((N + 1, 4), np.nan)
+        pressures[0] = 0.0
+        means = res.x[cols["mean_pressures"]].reshape(N, forces.substeps, 2) * P_s
+        sub = np.stack([-means[..., 0], means[..., 0], -means[..., 1], means[..., 1]], axis=-1)
+    else:
+        a = res.x[cols["a+"]].reshape(N, 2) - res.x[cols["a-"]].reshape(N, 2)
+        pressures = np.column_stack([-x[:, 6], x[:, 6], -x[:, 8], x[:, 8]])
+        inner = res.x[cols["interior_pressures"]].reshape(N, K - 1, 2) * S[PRESSURES[0]]
+        sub = np.stack([-inner[..., 0], inner[..., 0], -inner[..., 1], inner[..., 1]], axis=-1)
+    actions = np.clip(np.column_stack([-a[:, 0], a[:, 0], -a[:, 1], a[:, 1]]), -1.0, 1.0)
     return BoundResult(
         peak=float(np.abs(R).max()),
         currents=actions * i_max,
@@ -274,9 +279,7 @@ def clairvoyant_bound(
         susp_roll_r=outputs[:, 3].copy(),
         phi=x[:, 2].copy(),
         pressures=pressures,
-        substep_pressures=np.stack([-inner[..., 0], inner[..., 0], -inner[..., 1],
-                                    inner[..., 1]], axis=-1),  # fmt: skip
-        relief_flow=relief * P_s,
+        substep_pressures=sub,
         relax_relief=bool(relax_relief),
         status=int(res.status),
         message=str(res.message),
@@ -376,6 +379,9 @@ class ReplayPolicy(BasePolicy):
     ) -> None:
         if not isinstance(result, BoundResult):
             raise ValueError(f"result must be a BoundResult, got {result!r}")
+        if result.relax_relief:
+            raise ValueError("result is the relaxed-relief form (force sources): it has no "
+                             "currents to replay")  # fmt: skip
         if action_mode not in sim.ACTION_MODES:
             raise ValueError(
                 f"unknown action_mode {action_mode!r}; valid: {', '.join(sim.ACTION_MODES)}"

@@ -1,20 +1,25 @@
 """The one linear-program builder of the bounds: the scaled plant, the rows, the solve, the sizes.
 
-Every bound (:mod:`agents.bounds.clairvoyant`, :mod:`agents.bounds.preview`,
-:mod:`agents.bounds.relief_clip`) optimises current sequences on the env's antisymmetric 10-state
-plant (common-mode current moves no vehicle state, so ``i_fl = -i_f``, ``i_fr = i_f`` loses
-nothing and halves the inputs) in scaled variables, ``x = S xs`` and ``u = i_max a``: the physical
-states span ten orders of magnitude (pressures ~1e7 Pa, spool travels ~1e-3 m), the scaled ones
-are of order one. This module writes once what they share:
+Every bound (:mod:`agents.bounds.clairvoyant`, :mod:`agents.bounds.preview`) optimises over the
+env's antisymmetric 10-state plant (common-mode current moves no vehicle state, so
+``i_fl = -i_f``, ``i_fr = i_f`` loses nothing and halves the inputs) in scaled variables,
+``x = S xs`` and ``u = i_max a``: the physical states span ten orders of magnitude (pressures
+~1e7 Pa, spool travels ~1e-3 m), the scaled ones are of order one. A bound is built on
+*blocks*: the state at the end of one control step, with the step's inputs, starting from its
+parent block's state (a chain for one episode, a scenario tree for the causal and preview
+bounds). This module writes once what they share:
 
-* :func:`scaled_plant`: the discrete plant, its outputs ``R_f, R_r, s_f, s_r`` and the scales;
+* :func:`scaled_plant`: the discrete plant, its outputs ``R_f, R_r, s_f, s_r``, the scales, and
+  the pressures at the interior sub-step instants of a step;
+* :func:`step_rows`: the strict form (relief valves shut): each block's dynamics from its parent
+  and its step's pressures at the interior sub-step instants ``t + j dt / K`` (``K`` the env's
+  ``valve_substeps``: the instants at which the env decides whether a relief valve opens), all
+  bounded by ``P_s``;
+* :func:`force_source_plant`, :func:`force_source_rows`: the relaxed-relief form (a floor for
+  every policy, relief valves open or shut): the actuators as force sources, ``|dP(t)| <= P_s``
+  at every instant and nothing else;
 * :func:`output_rows`: the peak rows ``+-R(xs) - z <= 0`` and the travel rows
   ``+-s(xs) <= limit`` of one block of states;
-* :func:`bound_pressures`: the relief constraint ``|dP| <= P_s`` as bounds of the pressure columns;
-* :func:`step_rows`: the dynamics of every block of states from its parent block, and the
-  pressures at the interior sub-step instants of every step (the instants at which the env
-  decides whether a relief valve opens), with, for the relaxed-relief form, a relief flow per
-  sub-step;
 * :func:`solve`: HiGHS through ``scipy.optimize.linprog``, with simplex where the interior point
   meets numerical trouble;
 * :class:`LPStats`: the size, times and status every result reports.
@@ -32,7 +37,7 @@ import scipy.optimize
 import scipy.sparse as sp
 
 from truckroll_env import simulation as sim
-from truckroll_env.model import AXLE_MAP, AXLE_STATE_NAMES, TruckModel, state_index, zoh
+from truckroll_env.model import AXLE_STATE_NAMES, TruckModel, state_index, zoh
 from truckroll_env.params import VehicleParams
 
 #: Relative margin kept under ``P_s`` by the relief constraint and under the travel limit, so that
@@ -44,11 +49,16 @@ RELIEF_MARGIN = 1e-6
 TIE_BREAK = 1e-6
 HIGHS_METHODS = ("highs-ipm", "highs-ds", "highs")
 
-#: Bound (in ``P_s`` per sub-step) of the relaxed-relief form's relief flow: the pressure change
-#: one sub-step's relief flow makes on its own. The env's relief flow is whatever holds a pressure
-#: at the setting, bounded by the valve's and the piston's flows; every solve checks that no
-#: optimum reaches this box (so that it is the optimum without the box too).
-RELIEF_BOX = 20.0
+#: Resolution of the relaxed-relief form's pressure: sub-steps per control step over which it
+#: takes the mean pressure as its variable (:func:`force_source_plant`). Valid at any value (the
+#: error of the means is a bounded slack); finer is tighter and larger (docs/oracle.md).
+FORCE_SUBSTEPS = 16
+#: The grid of the slack's integral (points per sub-step) and its safety factor: the slack
+#: bound is an upper sum of ``|kernel - mean|`` on that grid, times the factor.
+SLACK_GRID = 256
+SLACK_SAFETY = 1.01
+#: the vehicle states of the antisymmetric model (the first six), which the pressures drive
+N_VEHICLE = 6
 
 #: states of the antisymmetric model
 N_STATES = len(AXLE_STATE_NAMES)
@@ -79,16 +89,12 @@ class ScaledPlant:
     :param As: scaled state matrix; ``Bs`` input matrix, ``(10, 2)``; ``ws`` steering column.
     :param Cs: the outputs ``R_f, R_r, s_f, s_r`` (``s = phi - phi_u``, rad) per scaled state.
     :param C: the same per physical state.
+    :param P_s: the relief setting (Pa).
     :param substeps: ``K``, the env's ``valve_substeps``: the sub-steps of a control step.
     :param Phi: ``(K - 1, 2, 10)`` the scaled pressures ``dP_f, dP_r`` at the interior sub-step
         instants ``t_k + j dt / K`` (``j = 1 .. K - 1``) per scaled state at ``t_k`` (the exact
         zero-order hold over ``j dt / K``); ``Gam`` ``(K - 1, 2, 2)`` per normalised current,
         ``gam`` ``(K - 1, 2)`` per rad of steering held over the step.
-    :param Q_end: ``(K, 10, 2)`` the scaled state at the step's end per unit relief flow held over
-        sub-step ``i`` (``i = 0 .. K - 1``), in the relaxed-relief form's units: one unit of flow
-        over a sub-step changes that pressure by ``P_s`` on its own.
-    :param Q_int: ``(K - 1, K, 2, 2)`` the scaled pressures at interior instant ``j`` per unit
-        relief flow held over sub-step ``i`` (zero for ``i >= j``: a flow acts only after it).
     """
 
     S: np.ndarray
@@ -97,12 +103,11 @@ class ScaledPlant:
     ws: np.ndarray
     Cs: np.ndarray
     C: np.ndarray
+    P_s: float
     substeps: int
     Phi: np.ndarray
     Gam: np.ndarray
     gam: np.ndarray
-    Q_end: np.ndarray
-    Q_int: np.ndarray
 
 
 def scaled_plant(
@@ -136,26 +141,6 @@ def scaled_plant(
         Phi[j - 1] = (Aj * S[None, :] / S[:, None])[P]
         Gam[j - 1] = (B2j * i_max / S[:, None])[P]
         gam[j - 1] = (B1j[:, 0] / S)[P]
-    # a relief flow into each reduced pressure, held over one sub-step (the relaxed form): the
-    # extra inflow input of the model's hydraulic system, projected as the currents are
-    A_h, B_h = model.hydraulic_system()
-    inflow = AXLE_MAP.projection @ B_h[:, 5:9] @ AXLE_MAP.expansion  # (10, 2)
-    if not np.allclose(AXLE_MAP.projection @ A_h @ AXLE_MAP.lift_matrix, reduced.A,
-                       rtol=1e-9, atol=1e-9 * np.abs(reduced.A).max()):  # fmt: skip
-        raise RuntimeError("the hydraulic system does not reduce to the antisymmetric model")
-    Ah, Bq = zoh(reduced.A, inflow, h)
-    Gq = Bq / S[:, None]  # scaled state per m^3/s held over a sub-step
-    unit = np.array([Gq[P[0], 0], Gq[P[1], 1]])  # its own pressure's change per m^3/s
-    Gq = Gq / unit[None, :]  # one unit: a change of P_s (one scaled unit) on its own
-    Ahs = Ah * S[None, :] / S[:, None]
-    powers = [np.eye(N_STATES)]
-    for _ in range(K):
-        powers.append(Ahs @ powers[-1])
-    Q_end = np.stack([powers[K - 1 - i] @ Gq for i in range(K)])
-    Q_int = np.zeros((K - 1, K, 2, 2))
-    for j in range(1, K):
-        for i in range(j):
-            Q_int[j - 1, i] = (powers[j - 1 - i] @ Gq)[P]
     return ScaledPlant(
         S=S,
         As=Ad * S[None, :] / S[:, None],
@@ -163,12 +148,11 @@ def scaled_plant(
         ws=Bd1[:, 0] / S,
         Cs=C * S[None, :],
         C=C,
+        P_s=float(config.actuator.P_s),
         substeps=K,
         Phi=Phi,
         Gam=Gam,
         gam=gam,
-        Q_end=Q_end,
-        Q_int=Q_int,
     )
 
 
@@ -198,24 +182,16 @@ def output_rows(
 
 
 def bound_pressures(
-    lower: np.ndarray,
-    upper: np.ndarray,
-    start: int,
-    stop: int,
-    P_s: float,
-    S: np.ndarray,
-    fraction: float = 1.0 - RELIEF_MARGIN,
+    lower: np.ndarray, upper: np.ndarray, start: int, stop: int, P_s: float, S: np.ndarray
 ) -> None:
     """Bound the pressure columns of the state blocks in ``lower[start:stop]``, ``upper[...]``
-    to ``|dP| <= fraction P_s`` (default ``P_s (1 - RELIEF_MARGIN)``: the relief valves never
-    open).
+    to ``|dP| <= P_s (1 - RELIEF_MARGIN)``: the relief valves never open.
 
     :param start: the first state column; the blocks of :data:`N_STATES` columns follow.
     :param stop: one past the last state column.
     :param P_s: the relief pressure (Pa); ``S`` the state scales.
-    :param fraction: the bound in ``P_s`` (:func:`relief_limit`).
     """
-    relief = P_s * fraction
+    relief = P_s * (1.0 - RELIEF_MARGIN)
     for j in PRESSURES:
         lower[start + j : stop : N_STATES] = -relief / S[j]
         upper[start + j : stop : N_STATES] = relief / S[j]
@@ -225,84 +201,100 @@ def bound_pressures(
 class StepRows:
     """The equality rows of the dynamics of ``M`` blocks (steps, or tree nodes), by column group.
 
-    Rows: per block its 10 state rows, then ``2 (K - 1)`` interior-pressure rows. Columns: the
-    blocks' states ``xs`` (``M 10``), their normalised currents ``a`` (``M 2``: the caller puts
-    ``+U`` on ``a+`` and ``-U`` on ``a-``), the interior pressures ``p`` (``M 2 (K - 1)``, scaled
-    by ``P_s``) and, in the relaxed-relief form, the relief flows ``r`` (``M 2 K``).
+    The columns are the blocks' states (``M n_state``: the state at the end of each block's step),
+    their normalised currents ``a`` (``M 2``; the caller puts ``+U`` on ``a+`` and ``-U`` on
+    ``a-``; None in a form without currents), and extra groups of their own.
 
-    :param X: rows on ``xs``; ``U`` on ``a``; ``Pint`` on ``p``; ``R`` on ``r`` (or None).
-    :param b: the right-hand side (the steering's terms).
+    :param n_state: state columns per block (10 strict, 6 relaxed: the vehicle states).
+    :param Cs: ``(4, n_state)`` the outputs ``R_f, R_r, s_f, s_r`` per scaled block state.
+    :param X: rows on the states; ``U`` on the currents (or None); ``b`` the right-hand side.
+    :param state_lower: ``(M n_state,)`` bounds of the state columns; ``state_upper`` alike.
+    :param extras: per extra group ``(name, rows on it, lower, upper)``, in column order.
     """
 
+    n_state: int
+    Cs: np.ndarray
     X: sp.csr_matrix
-    U: sp.csr_matrix
-    Pint: sp.csr_matrix
-    R: sp.csr_matrix | None
+    U: sp.csr_matrix | None
     b: np.ndarray
+    state_lower: np.ndarray
+    state_upper: np.ndarray
+    extras: tuple[tuple[str, sp.csr_matrix, np.ndarray, np.ndarray], ...]
 
     @property
-    def n_interior(self) -> int:
-        """Interior-pressure columns (``M 2 (K - 1)``)."""
-        return int(self.Pint.shape[1])
+    def n_rows(self) -> int:
+        """Equality rows."""
+        return int(self.X.shape[0])
 
-    @property
-    def n_relief(self) -> int:
-        """Relief-flow columns (0 without relief)."""
-        return 0 if self.R is None else int(self.R.shape[1])
+    def extra_columns(self) -> int:
+        """Columns of the extra groups."""
+        return sum(int(m.shape[1]) for _, m, _, _ in self.extras)
 
 
-def step_rows(
-    plant: ScaledPlant, parent: np.ndarray, steering: np.ndarray, relief: bool = False
-) -> StepRows:
-    """The dynamics of every block from its parent, and its step's interior pressures.
+def _parent_matrix(parent: np.ndarray) -> sp.csr_matrix:
+    """``(M, M)``: a 1 at ``[g, parent[g]]`` (no entry where ``parent[g] = -1``: from rest)."""
+    child = np.flatnonzero(parent >= 0)
+    M = parent.size
+    return sp.csr_matrix((np.ones(child.size), (child, parent[child])), shape=(M, M))
 
-    Block ``g`` holds the state at the end of its step, its current ``a_g`` and steering ``w_g``
-    (held over the step); its step starts from the state of block ``parent[g]`` (``-1``: from
+
+def _check_blocks(parent: Any, steering: Any) -> tuple[np.ndarray, np.ndarray]:
+    parent = np.asarray(parent, dtype=np.int64)
+    w = np.asarray(steering, dtype=float)
+    if parent.ndim != 1 or w.shape != parent.shape:
+        raise ValueError(
+            f"parent and steering must be (M,) arrays of one length, got {parent.shape} and "
+            f"{w.shape}"
+        )
+    if np.any(parent >= np.arange(parent.size)):
+        raise ValueError("parent: every block's parent must come before it (or be -1)")
+    return parent, w
+
+
+def step_rows(plant: ScaledPlant, parent: np.ndarray, steering: np.ndarray) -> StepRows:
+    """The strict form: every block's step from its parent, its interior pressures bounded.
+
+    Block ``g`` holds the state at the end of its step, its current ``a_g`` and the steering
+    ``w_g`` held over the step; the step starts from block ``parent[g]``'s state (``-1``: from
     rest, ``xs = 0``). Rows, per block:
 
-    * ``xs_g - As xs_parent - Bs a_g [- sum_i Q_end[i] r_g,i] = ws w_g`` (10 rows);
-    * ``p_g,j - Phi_j xs_parent - Gam_j a_g [- sum_{i<j} Q_int[j,i] r_g,i] = gam_j w_g``,
-      ``j = 1 .. K - 1`` (2 rows each): the pressures at the instants ``t + j dt / K``, which
-      :func:`bound_pressures` then bounds like the step ends' (:func:`interior_bounds`).
+    * ``xs_g - As xs_parent - Bs a_g = ws w_g`` (10 rows);
+    * ``p_g,j - Phi_j xs_parent - Gam_j a_g = gam_j w_g``, ``j = 1 .. K - 1`` (2 rows each):
+      ``p_g,j``, an extra column pair, is the pressure ``dP_f, dP_r`` at ``t + j dt / K``.
 
+    The pressure states and every ``p_g,j`` are bounded by ``P_s (1 - RELIEF_MARGIN)``: the
+    shut-valve step never reaches the setting at its end nor at any interior sub-step instant,
+    which is exactly when the env's step is its one exact product (no relief event).
     A chain (one episode) is ``parent = [-1, 0, 1, ...]``.
 
     :param plant: the scaled plant (:func:`scaled_plant`), its sub-steps ``K`` the env's.
-    :param parent: ``(M,)`` ints, each block's parent block or -1.
+    :param parent: ``(M,)`` ints, each block's parent block (earlier) or -1.
     :param steering: ``(M,)`` the steering held over each block's step (rad).
-    :param relief: add the relaxed-relief form's relief flow per sub-step (``r``, ``2 K`` per
-        block, in ``P_s`` per sub-step: :data:`RELIEF_BOX`).
     """
-    parent = np.asarray(parent, dtype=np.int64)
+    parent, w = _check_blocks(parent, steering)
     M, n, K = parent.size, N_STATES, plant.substeps
-    child = np.flatnonzero(parent >= 0)
-    Par = sp.csr_matrix((np.ones(child.size), (child, parent[child])), shape=(M, M))
+    Par = _parent_matrix(parent)
     n_int = 2 * (K - 1)
-    # state rows
     X_state = sp.eye(M * n, format="csr") - sp.kron(Par, sp.csr_matrix(plant.As), format="csr")
     U_state = -sp.kron(sp.eye(M), sp.csr_matrix(plant.Bs), format="csr")
-    # interior pressure rows (2 per interior instant)
     Phi = plant.Phi.reshape(n_int, n)
     Gam = plant.Gam.reshape(n_int, 2)
     X_int = -sp.kron(Par, sp.csr_matrix(Phi), format="csr")
     U_int = -sp.kron(sp.eye(M), sp.csr_matrix(Gam), format="csr")
     I_int = sp.eye(M * n_int, format="csr")
-    w = np.asarray(steering, dtype=float)
-    b = np.concatenate([(w[:, None] * plant.ws[None, :]), (w[:, None] * plant.gam.reshape(1, -1))],
+    b = np.concatenate([w[:, None] * plant.ws[None, :], w[:, None] * plant.gam.reshape(1, -1)],
                        axis=1)  # fmt: skip
-    # order the rows block by block: [10 state rows, n_int interior rows] per block
-    order = _interleave(M, n, n_int)
+    order = _interleave(M, n, n_int)  # block g's 10 state rows, then its interior rows
     X = sp.vstack([X_state, X_int], format="csr")[order]
     U = sp.vstack([U_state, U_int], format="csr")[order]
     Pint = sp.vstack([sp.csr_matrix((M * n, M * n_int)), I_int], format="csr")[order]
-    R = None
-    if relief:
-        Q_end = np.concatenate(list(plant.Q_end), axis=1)  # (10, 2 K): [r_0, r_1, ...]
-        Q_int = plant.Q_int.transpose(0, 2, 1, 3).reshape(n_int, 2 * K)
-        R = sp.vstack([-sp.kron(sp.eye(M), sp.csr_matrix(Q_end), format="csr"),
-                       -sp.kron(sp.eye(M), sp.csr_matrix(Q_int), format="csr")],
-                      format="csr")[order]  # fmt: skip
-    return StepRows(X=X, U=U, Pint=Pint, R=R, b=b.reshape(-1))
+    lower = np.full(M * n, -np.inf)
+    upper = np.full(M * n, np.inf)
+    bound_pressures(lower, upper, 0, M * n, plant.P_s, plant.S)
+    limit = (1.0 - RELIEF_MARGIN) * plant.P_s / plant.S[PRESSURES[0]]
+    extras = (("interior_pressures", Pint, np.full(M * n_int, -limit), np.full(M * n_int, limit)),)
+    return StepRows(n_state=n, Cs=plant.Cs, X=X, U=U, b=b.reshape(-1), state_lower=lower,
+                    state_upper=upper, extras=extras)  # fmt: skip
 
 
 def _interleave(M: int, n: int, n_int: int) -> np.ndarray:
@@ -313,28 +305,174 @@ def _interleave(M: int, n: int, n_int: int) -> np.ndarray:
     return np.hstack([state, interior]).reshape(-1)
 
 
-def interior_bounds(
-    lower: np.ndarray, upper: np.ndarray, start: int, stop: int, P_s_scaled: float
-) -> None:
-    """Bound the interior-pressure columns ``lower[start:stop]`` to ``+-P_s_scaled``."""
-    lower[start:stop], upper[start:stop] = -P_s_scaled, P_s_scaled
+@dataclass(frozen=True, eq=False)
+class ForceSourcePlant:
+    """The vehicle driven by the actuators' pressures as free inputs: the relaxed-relief form.
+
+    ``y_{k+1} = Phi y_k + sum_i G[i] p_k,i + Gw w_k + e_k``, ``y`` the six scaled vehicle states
+    at the step ends, ``p_k,i`` the mean of ``dP_f, dP_r`` over sub-step ``i`` of step ``k`` (in
+    ``P_s``), ``|e_k| <= eps`` componentwise: whatever the pressure does within the sub-steps.
+
+    :param substeps: ``K``, the sub-steps over which the pressure's mean is a variable.
+    :param S: ``(6,)`` the vehicle states' scales.
+    :param Phi: ``(6, 6)`` the scaled vehicle's transition over a step; ``G`` ``(K, 6, 2)`` the
+        step end per unit mean pressure of sub-step ``i``; ``Gw`` ``(6,)`` per rad of steering.
+    :param eps: ``(6,)`` the slack bound (scaled): ``P_s`` times the integral over the step of
+        ``sum_c |kernel - G[i] / h|``, ``kernel(tau) = e^{A_v (dt - tau)} B_p``, an upper sum on
+        :data:`SLACK_GRID` points per sub-step times :data:`SLACK_SAFETY`.
+    :param Cs: ``(4, 6)`` the outputs ``R_f, R_r, s_f, s_r`` per scaled vehicle state.
+    """
+
+    substeps: int
+    S: np.ndarray
+    Phi: np.ndarray
+    G: np.ndarray
+    Gw: np.ndarray
+    eps: np.ndarray
+    Cs: np.ndarray
 
 
-def relief_limit(relaxed: bool) -> float:
-    """The pressure bound of a form, in ``P_s``: just under it with the valves shut (so that a
-    replay never opens one), exactly ``P_s`` in the relaxed form (a floor: the env's relief holds
-    the pressure at exactly ``P_s``)."""
-    return 1.0 if relaxed else 1.0 - RELIEF_MARGIN
+def force_source_plant(
+    model: TruckModel,
+    config: sim.EnvConfig,
+    substeps: int = FORCE_SUBSTEPS,
+    vehicle: VehicleParams | None = None,
+) -> ForceSourcePlant:
+    """The relaxed-relief form's plant: the vehicle with the pressures as bounded free inputs.
+
+    In the env a relief valve holds its actuator's pressure at ``+-P_s`` (the excess flow leaving)
+    and a shut one lets the valve and the piston move it; either way ``|dP(t)| <= P_s`` at every
+    instant, and the vehicle feels the actuators only through ``A_p dP``: in the antisymmetric
+    model the pressures drive the vehicle states and the spools drive nothing but the pressures
+    (checked here). Over each sub-step ``h = dt / K`` write the pressure as its mean ``p_i`` plus a
+    remainder: the step's end is ``Phi y + sum_i G_i p_i + Gw w + e`` with ``e`` the remainder's
+    effect, ``|e_l| <= P_s int_0^dt sum_c |kernel_lc(tau) - G_i,lc / h| dtau`` (``i`` the
+    sub-step of ``tau``). So every pressure history of the env, whatever its currents and
+    whenever its relief valves open, is a point of this form (``p_i`` its means, ``e`` its
+    remainder) with the env's own vehicle states at every step end: a floor at every ``K``,
+    tighter as ``K`` grows (``eps = O(dt / K)``).
+
+    :param model: the 14-state plant with actuators.
+    :param config: the env configuration (dt, ``P_s``).
+    :param substeps: ``K`` (a positive integer).
+    :param vehicle: whose lift-off roll scales the axle rolls (:func:`axle_scales`).
+    :raises ValueError: on a bad ``substeps``.
+    :raises RuntimeError: if a spool or a pressure enters the vehicle otherwise than assumed.
+    """
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    K = int(substeps)
+    reduced = model.antisymmetric()
+    A, B1 = reduced.A, reduced.B1[:, 0]
+    v = np.arange(N_VEHICLE)
+    P = list(PRESSURES)
+    spools = [i for i in range(N_STATES) if i >= N_VEHICLE and i not in P]
+    if np.abs(A[np.ix_(v, spools)]).max() > 1e-12 * np.abs(A[np.ix_(v, v)]).max():
+        raise RuntimeError("a spool drives a vehicle state directly: the force-source form fails")
+    C, _, _ = reduced.output_matrix(["R_f", "R_r", "susp_roll_f", "susp_roll_r"])
+    if np.any(C[:, N_VEHICLE:]):
+        raise RuntimeError("an output reads a hydraulic state: the force-source form fails")
+    Av, Bp, Bw = A[np.ix_(v, v)], A[np.ix_(v, P)], B1[v]
+    S_all = axle_scales(config, vehicle)
+    S = S_all[v]
+    P_s = config.actuator.P_s
+    dt, h = config.dt, config.dt / K
+    Phi_dt, Gw = zoh(Av, Bw[:, None], dt)
+    Phi_h, Gh = zoh(Av, Bp, h)
+    powers = [np.eye(N_VEHICLE)]
+    for _ in range(K - 1):
+        powers.append(Phi_h @ powers[-1])
+    G = np.stack([powers[K - 1 - i] @ Gh for i in range(K)])  # (K, 6, 2), physical
+    # the slack: int |kernel(tau) - G_i / h| over each sub-step, an upper sum on a fine grid
+    n_grid = SLACK_GRID
+    step_fine, _ = zoh(Av, np.zeros((N_VEHICLE, 1)), h / n_grid)
+    eps = np.zeros(N_VEHICLE)
+    # kernel at s = dt - tau, s from 0 to dt: e^{Av s} Bp, on the grid s_m = m h / n_grid
+    E = np.eye(N_VEHICLE)
+    values = [E @ Bp]
+    for _ in range(K * n_grid):
+        E = step_fine @ E
+        values.append(E @ Bp)
+    kern = np.stack(values)  # (K n_grid + 1, 6, 2) at s = 0 .. dt
+    for i in range(K):  # sub-step i covers tau in [i h, (i + 1) h], s in [dt - (i+1) h, dt - i h]
+        lo = (K - 1 - i) * n_grid
+        dev = np.abs(kern[lo : lo + n_grid + 1] - G[i][None] / h)  # (n_grid + 1, 6, 2)
+        upper_sum = np.maximum(dev[:-1], dev[1:]).sum(axis=0) * (h / n_grid)  # (6, 2)
+        eps += upper_sum.sum(axis=1)
+    eps *= P_s * SLACK_SAFETY
+    return ForceSourcePlant(
+        substeps=K,
+        S=S,
+        Phi=Phi_dt * S[None, :] / S[:, None],
+        G=G * P_s / S[None, :, None],
+        Gw=Gw[:, 0] / S,
+        eps=eps / S,
+        Cs=C[:, :N_VEHICLE] * S[None, :],
+    )
 
 
-def check_relief_box(r: np.ndarray) -> None:
-    """:raises RuntimeError: if an optimum's relief flow reaches :data:`RELIEF_BOX` (then it is
-    not the optimum of the form without the box)."""
-    if r.size and np.abs(r).max() > RELIEF_BOX * (1.0 - 1e-6):
-        raise RuntimeError(
-            f"the relaxed optimum's relief flow reaches the box RELIEF_BOX = {RELIEF_BOX} P_s per "
-            "sub-step: raise it"
-        )
+def force_source_rows(plant: ForceSourcePlant, parent: np.ndarray, steering: np.ndarray) -> StepRows:
+    """The relaxed-relief form on blocks (see :func:`step_rows` for ``parent``, ``steering``).
+
+    Rows, per block: ``y_g - Phi y_parent - sum_i G_i p_g,i - e_g = Gw w_g`` (6 rows); extra
+    columns: the mean pressures ``p_g,i`` (``2 K``, within ``+-1``: ``|dP| <= P_s``, exactly the
+    setting: a floor) and the slack ``e_g`` (6, within ``+-eps``). No currents: the form does not
+    need the valve.
+    """
+    parent, w = _check_blocks(parent, steering)
+    M, n, K = parent.size, N_VEHICLE, plant.substeps
+    Par = _parent_matrix(parent)
+    X = sp.eye(M * n, format="csr") - sp.kron(Par, sp.csr_matrix(plant.Phi), format="csr")
+    Gcat = np.concatenate(list(plant.G), axis=1)  # (6, 2 K): [p_0, p_1, ...]
+    Pm = -sp.kron(sp.eye(M), sp.csr_matrix(Gcat), format="csr")
+    E = -sp.eye(M * n, format="csr")
+    b = (w[:, None] * plant.Gw[None, :]).reshape(-1)
+    eps = np.tile(plant.eps, M)
+    extras = (
+        ("mean_pressures", Pm, np.full(M * 2 * K, -1.0), np.full(M * 2 * K, 1.0)),
+        ("slack", E, -eps, eps),
+    )
+    return StepRows(n_state=n, Cs=plant.Cs, X=X, U=None, b=b, state_lower=np.full(M * n, -np.inf),
+                    state_upper=np.full(M * n, np.inf), extras=extras)  # fmt: skip
+
+
+def block_columns(rows: StepRows, M: int, lead: int) -> dict[str, slice]:
+    """Where each column group of ``rows`` sits when the LP's columns are ``lead`` columns of its
+    own, then the states, the currents ``a+``, ``a-`` (if any) and the extra groups in order."""
+    out: dict[str, slice] = {}
+    at = lead
+    out["states"] = slice(at, at + M * rows.n_state)
+    at += M * rows.n_state
+    if rows.U is not None:
+        out["a+"] = slice(at, at + 2 * M)
+        out["a-"] = slice(at + 2 * M, at + 4 * M)
+        at += 4 * M
+    for name, m, _, _ in rows.extras:
+        out[name] = slice(at, at + int(m.shape[1]))
+        at += int(m.shape[1])
+    out["end"] = slice(at, at)
+    return out
+
+
+def block_equalities(rows: StepRows, lead: sp.csr_matrix) -> sp.csr_matrix:
+    """The equality rows over all columns: ``lead`` (the caller's own columns, ``n_rows`` rows),
+    the states, ``+U``/``-U`` and the extras, in :func:`block_columns`'s order."""
+    blocks = [lead, rows.X]
+    if rows.U is not None:
+        blocks += [rows.U, -rows.U]
+    blocks += [m for _, m, _, _ in rows.extras]
+    return sp.hstack(blocks, format="csr")
+
+
+def block_bounds(rows: StepRows, cols: dict[str, slice], lower: np.ndarray, upper: np.ndarray) -> None:
+    """Put the bounds of the states (``|dP| <= P_s (1 - margin)`` in the strict form), of the
+    currents (``0 <= a+- <= 1``) and of the extra groups into ``lower``, ``upper``."""
+    lower[cols["states"]], upper[cols["states"]] = rows.state_lower, rows.state_upper
+    if rows.U is not None:
+        for key in ("a+", "a-"):
+            lower[cols[key]], upper[cols[key]] = 0.0, 1.0
+    for name, _, lo, hi in rows.extras:
+        lower[cols[name]], upper[cols[name]] = lo, hi
 
 
 def check_options(tie_break: Any, method: Any) -> None:

@@ -35,17 +35,17 @@ import numpy as np
 import scipy.sparse as sp
 
 from agents.bounds.lp import (
-    N_STATES,
+    FORCE_SUBSTEPS,
     PRESSURES,
-    RELIEF_BOX,
     TIE_BREAK,
     LPStats,
-    bound_pressures,
+    block_bounds,
+    block_columns,
+    block_equalities,
     check_options,
-    check_relief_box,
-    interior_bounds,
+    force_source_plant,
+    force_source_rows,
     output_rows,
-    relief_limit,
     scaled_plant,
     solve,
     step_rows,
@@ -146,7 +146,8 @@ class PreviewBoundResult(LPStats):
     :param actions: ``(S, N, 4)`` normalised env actions per scenario (equal where the tree says).
     :param R: ``(S, N + 1, 2)`` predicted ``R_f, R_r``; ``susp_roll`` the same for ``phi - phi_u``
         (rad); ``pressures`` ``(S, N + 1, 2)`` the reduced ``dP_f, dP_r`` (Pa).
-    :param relax_relief: whether the relief was relaxed (free pressure reset).
+    :param relax_relief: whether this is the relaxed-relief form (force sources; its actions are
+        zeros and its pressures past ``k = 0`` NaN: not variables of that form).
     :param n_nodes: tree nodes.
     :param symmetry: ``"none"``, or ``"mirror"`` if only one direction was solved and mirrored.
     :param n_subtrees: independent LPs solved (scenarios apart from step 0 on share nothing);
@@ -221,6 +222,7 @@ def preview_bound(
     zero_until_seen: bool = False,
     use_mirror: bool = False,
     method: str = "highs-ipm",
+    force_substeps: int = FORCE_SUBSTEPS,
 ) -> PreviewBoundResult:
     """The least mean peak ``max|R|`` over ``scenarios`` of any policy with ``preview_s`` of preview.
 
@@ -231,9 +233,10 @@ def preview_bound(
     :param scenarios: the scenario set (one plant); its steering must cover the horizon.
     :param config: the env configuration (dt and limits) the scenarios were drawn with.
     :param preview_s: preview ``T`` (s), a whole number of steps, or ``math.inf``.
-    :param relax_relief: let a free relief flow reset the pressures (within ``|dP| <= P_s``), as
-        ``clairvoyant_bound(relax_relief=True)``: a bound valid for policies that open the relief
-        valves too (see ``docs/oracle.md``).
+    :param relax_relief: the floor for every policy, relief valves open or shut: the actuators as
+        force sources (``|dP(t)| <= P_s`` at every instant), as
+        ``clairvoyant_bound(relax_relief=True)`` (see ``docs/oracle.md``); no currents.
+    :param force_substeps: its resolution (:func:`agents.bounds.lp.force_source_plant`).
     :param travel_limit: impose ``|phi - phi_u| <= susp_roll_max`` per axle.
     :param tie_break: weight of the scenario-weighted L1 norm of the normalised currents.
     :param zero_until_seen: force zero current at every node that has observed only zeros (no
@@ -265,7 +268,8 @@ def preview_bound(
             raise ValueError("use_mirror: a scenario's steering and rate start in opposite senses")
         keep = np.flatnonzero((direction > 0) | ((direction == 0) & (partner >= np.arange(S_all))))
         solved = _solve(steering[keep], None if rates is None else rates[keep], scenarios.plant,
-                        config, P, relax_relief, travel_limit, tie_break, True, method)  # fmt: skip
+                        config, P, relax_relief, force_substeps, travel_limit, tie_break, True,
+                        method)  # fmt: skip
         index = np.zeros(S_all, dtype=np.int64)
         sign = np.ones(S_all)
         index[keep] = np.arange(keep.size)
@@ -275,8 +279,8 @@ def preview_bound(
                   for k, v in solved["arrays"].items()}  # fmt: skip
         symmetry = "mirror"
     else:
-        solved = _solve(steering, rates, scenarios.plant, config, P, relax_relief, travel_limit,
-                        tie_break, zero_until_seen, method)  # fmt: skip
+        solved = _solve(steering, rates, scenarios.plant, config, P, relax_relief, force_substeps,
+                        travel_limit, tie_break, zero_until_seen, method)  # fmt: skip
         arrays = solved["arrays"]
         symmetry = "none"
     return PreviewBoundResult(
@@ -301,6 +305,7 @@ def _solve(
     config: sim.EnvConfig,
     P: int | None,
     relax_relief: bool,
+    force_substeps: int,
     travel_limit: bool,
     tie_break: float,
     zero_until_seen: bool,
@@ -313,14 +318,14 @@ def _solve(
     """
     roots = build_tree(steering, P, rates).node_of[:, 0]
     if np.all(roots == roots[0]):
-        return _solve_tree(steering, rates, plant, config, P, relax_relief, travel_limit,
-                           tie_break, zero_until_seen, method)  # fmt: skip
+        return _solve_tree(steering, rates, plant, config, P, relax_relief, force_substeps,
+                           travel_limit, tie_break, zero_until_seen, method)  # fmt: skip
     parts = []
     for root in np.unique(roots):
         members = np.flatnonzero(roots == root)
         sub_rates = None if rates is None else rates[members]
         parts.append((members, _solve_tree(steering[members], sub_rates, plant, config, P,
-                                           relax_relief, travel_limit, tie_break,
+                                           relax_relief, force_substeps, travel_limit, tie_break,
                                            zero_until_seen, method)))  # fmt: skip
     arrays: dict[str, np.ndarray] = {}
     for key, value in parts[0][1]["arrays"].items():
@@ -343,6 +348,7 @@ def _solve_tree(
     config: sim.EnvConfig,
     P: int | None,
     relax_relief: bool,
+    force_substeps: int,
     travel_limit: bool,
     tie_break: float,
     zero_until_seen: bool,
@@ -350,12 +356,8 @@ def _solve_tree(
 ) -> dict[str, Any]:
     t0 = time.perf_counter()
     S_n, N = steering.shape
-    n = N_STATES
     tree = build_tree(steering, P, rates)
     M = tree.n_nodes
-    m = scaled_plant(plant.model, config, vehicle=plant.model.vehicle)
-    Cs, Sc = m.Cs, m.S
-    act = config.actuator
     limit = config.vehicle.susp_roll_max if travel_limit else None
 
     # steering of each node at its own step (equal within the node)
@@ -363,56 +365,56 @@ def _solve_tree(
     member = np.zeros(M, dtype=np.int64)
     member[tree.node_of.T.reshape(-1)] = np.tile(np.arange(S_n), N)
     w_node = steering[member, step_of]
-    # each node's step from its parent's state, and its interior sub-step pressures (lp.step_rows)
-    rows = step_rows(m, tree.parent, w_node, relief=relax_relief)
+    # each node's step from its parent's state, in the form asked (agents.bounds.lp)
+    vehicle = plant.model.vehicle
+    if relax_relief:
+        forces = force_source_plant(plant.model, config, force_substeps, vehicle=vehicle)
+        rows = force_source_rows(forces, tree.parent, w_node)
+    else:
+        m = scaled_plant(plant.model, config, vehicle=vehicle)
+        rows = step_rows(m, tree.parent, w_node)
+    n = rows.n_state
 
-    # columns: xs (M n) | a+ (M 2) | a- (M 2) | m (M) | interior dP (M 2(K-1)) | relief (M 2K)
-    ix, ip = 0, M * n
-    im = ip + 2 * M
-    iz = im + 2 * M
-    ir = iz + M
-    iq = ir
-    irl = iq + rows.n_interior
-    n_var = irl + rows.n_relief
-
-    child = np.flatnonzero(tree.parent >= 0)
-    blocks = [rows.X, rows.U, -rows.U, sp.csr_matrix((rows.X.shape[0], M)), rows.Pint]
-    if rows.R is not None:
-        blocks.append(rows.R)
-    A_eq = sp.hstack(blocks, format="csr")
+    # columns: m (M running peaks) | states | a+ | a- (strict) | the form's extra groups
+    cols = block_columns(rows, M, M)
+    n_var = cols["end"].start
+    A_eq = block_equalities(rows, sp.csr_matrix((rows.n_rows, M)))
     b_eq = rows.b
 
     # per node: +-R_{f,r}(xs) - m <= 0, +-s_{f,r}(xs) <= limit; per child: m_parent - m <= 0
-    G, z_col, b_row = output_rows(Cs, limit, M)
+    child = np.flatnonzero(tree.parent >= 0)
+    G, z_col, b_row = output_rows(rows.Cs, limit, M)
     Z = sp.kron(sp.eye(M), sp.csr_matrix(z_col), format="csr")  # each node its running peak m
-    per_node = sp.hstack([G, sp.csr_matrix((G.shape[0], 4 * M)), Z,
-                          sp.csr_matrix((G.shape[0], n_var - ir))])  # fmt: skip
+    per_node = sp.hstack([Z, G, sp.csr_matrix((G.shape[0], n_var - M - M * n))], format="csr")
     run = sp.csr_matrix(
         (np.r_[np.ones(child.size), -np.ones(child.size)],
          (np.r_[np.arange(child.size), np.arange(child.size)],
-          np.r_[iz + tree.parent[child], iz + child])),
+          np.r_[tree.parent[child], child])),
         shape=(child.size, n_var),
     )  # fmt: skip
     A_ub = sp.vstack([per_node, run], format="csr")
     b_ub = np.r_[np.tile(b_row, M), np.zeros(child.size)]
 
-    fraction = relief_limit(relax_relief)
     lower = np.full(n_var, -np.inf)
     upper = np.full(n_var, np.inf)
-    bound_pressures(lower, upper, ix, ip, act.P_s, Sc, fraction)
-    interior_bounds(lower, upper, iq, irl, fraction * act.P_s / Sc[PRESSURES[0]])
-    lower[irl:], upper[irl:] = -RELIEF_BOX, RELIEF_BOX
-    lower[ip:iz], upper[ip:iz] = 0.0, 1.0
+    lower[:M] = 0.0
+    block_bounds(rows, cols, lower, upper)
     if zero_until_seen:
-        for base in (ip, im):
-            for c in range(2):
-                upper[base + 2 * np.flatnonzero(tree.unseen) + c] = 0.0
-    lower[iz:ir] = 0.0
+        unseen = np.flatnonzero(tree.unseen)
+        if relax_relief:  # no current there: no pressure either
+            K = forces.substeps
+            at = cols["mean_pressures"].start + (unseen[:, None] * 2 * K + np.arange(2 * K)).ravel()
+            lower[at] = upper[at] = 0.0
+        else:
+            for key in ("a+", "a-"):
+                for c in range(2):
+                    upper[cols[key].start + 2 * unseen + c] = 0.0
     weight = np.bincount(tree.node_of.reshape(-1), minlength=M) / S_n  # scenarios per node / S
     cost = np.zeros(n_var)
     last = np.arange(tree.offsets[N - 1], M)
-    cost[iz + last] = weight[last]
-    cost[ip:iz] = 2.0 * tie_break * np.tile(np.repeat(weight, 2), 2)
+    cost[last] = weight[last]
+    if not relax_relief:
+        cost[cols["a+"]] = cost[cols["a-"]] = 2.0 * tie_break * np.repeat(weight, 2)
     build_time = time.perf_counter() - t0
 
     res, solve_time = solve(cost, A_ub, b_ub, A_eq, b_eq, lower, upper, method)
@@ -423,12 +425,18 @@ def _solve_tree(
             f"{'inf' if P is None else P} steps"
         )
 
-    check_relief_box(res.x[irl:])
-    xs = res.x[ix:ip].reshape(M, n)
-    a = res.x[ip:im].reshape(M, 2) - res.x[im:iz].reshape(M, 2)
-    x_scn = np.zeros((S_n, N + 1, n))
-    x_scn[:, 1:] = xs[tree.node_of] * Sc[None, None, :]
-    out = x_scn @ m.C.T  # (S, N+1, 4): R_f, R_r, s_f, s_r
+    y = res.x[cols["states"]].reshape(M, n)
+    y_scn = np.zeros((S_n, N + 1, n))
+    y_scn[:, 1:] = y[tree.node_of]
+    out = y_scn @ rows.Cs.T  # (S, N+1, 4): R_f, R_r, s_f, s_r
+    if relax_relief:
+        a = np.zeros((M, 2))
+        pressures = np.full((S_n, N + 1, 2), np.nan)
+        pressures[:, 0] = 0.0
+    else:
+        a = res.x[cols["a+"]].reshape(M, 2) - res.x[cols["a-"]].reshape(M, 2)
+        x_scn = y_scn * m.S[None, None, :]
+        pressures = x_scn[..., list(PRESSURES)].copy()
     a_scn = np.clip(a[tree.node_of], -1.0, 1.0)
     actions = np.stack([-a_scn[..., 0], a_scn[..., 0], -a_scn[..., 1], a_scn[..., 1]], axis=-1)
     return {
@@ -437,7 +445,7 @@ def _solve_tree(
             "actions": actions,
             "R": out[..., :2].copy(),
             "susp_roll": out[..., 2:].copy(),
-            "pressures": x_scn[..., list(PRESSURES)].copy(),
+            "pressures": pressures,
         },
         "stats": {
             "n_nodes": M,

@@ -8,13 +8,12 @@ steering feedforward, the truck without actuators (passive, simulated from the m
 clairvoyant bounds (:mod:`agents.bounds`):
 
 * ``bound``: the optimal current sequence of each case within every limit, the relief valves
-  never opening; replayed through the env. The ratio column is measured against it.
-* ``bound_relaxed``: the same LP with a free pressure reset at every step, which no env policy that
-  stays inside the suspension-travel limit can beat (the env's relief valve discards excess
-  pressure at no cost, which a policy could exploit to go below ``bound``: the ``relief steps``
-  column shows who does; a policy that crosses the travel limit, shown in ``travel-limit
-  episodes``, can go below both). Its peak only: its pressure resets are not a physical current
-  sequence.
+  never opening (the pressure below ``P_s`` at every sub-step instant the env checks); replayed
+  through the env. The ratio column is measured against it.
+* ``bound_relaxed``: the floor for every policy that stays inside the suspension-travel limit,
+  relief valves open or shut: the actuators as force sources, ``|dP(t)| <= P_s`` at every
+  instant and the valve ignored (a policy that crosses the travel limit, shown in
+  ``travel-limit episodes``, can go below both). Its peak only: it has no currents.
 
 Energy is the hydraulic supply energy ``sum_j integral P_s |Q_L,j| dt`` (J), what a constant-
 pressure supply delivers to the four valves; the r.m.s. current is taken over the fixed episode

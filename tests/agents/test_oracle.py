@@ -16,8 +16,8 @@ import pytest
 import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
 from agents.bounds import __main__ as bounds_cli
 from agents.bounds.clairvoyant import BoundResult, ReplayPolicy, clairvoyant_bound, simulate_actions
-from agents.bounds.relief_clip import relief_clip_bound
 from truckroll_env import simulation as sim
+from truckroll_env.model import PRESSURE_INDEX
 from truckroll_env.units import DEG
 
 DT = 0.05
@@ -136,6 +136,36 @@ def test_every_constraint_holds_and_the_prediction_is_the_plant(
         np.testing.assert_allclose(sim_, pred, rtol=0, atol=1e-7 * np.abs(pred).max(), err_msg=name)
 
 
+def test_the_pressure_stays_below_the_setting_at_every_sub_step_instant(
+    dlc80: sim.Episode, config: sim.EnvConfig, bound80: BoundResult
+) -> None:
+    """The LP bounds the pressures at the env's interior sub-step instants too (where the env
+    decides whether a relief valve opens): checked on the 14-state model stepped at dt / K."""
+    K = config.valve_substeps
+    assert bound80.substep_pressures.shape == (STEPS, K - 1, 4)
+    model = dlc80.plant.model
+    Ad, Bd1, Bd2 = model.discretize(config.dt / K)
+    x = np.zeros(model.n_states)
+    steering = sim.steering_sequence(dlc80, STEPS)
+    inner = np.zeros((STEPS, K - 1, 4))
+    for k in range(STEPS):
+        for j in range(K):
+            x = Ad @ x + Bd1[:, 0] * steering[k] + Bd2 @ bound80.currents[k]
+            if j < K - 1:
+                inner[k, j] = x[PRESSURE_INDEX]
+        np.testing.assert_allclose(x[PRESSURE_INDEX], bound80.pressures[k + 1], rtol=0,
+                                   atol=1e-6 * config.actuator.P_s)  # fmt: skip
+    np.testing.assert_allclose(inner, bound80.substep_pressures, rtol=0,
+                               atol=1e-6 * config.actuator.P_s)  # fmt: skip
+    P_s = config.actuator.P_s
+    assert np.abs(inner).max() <= P_s * (1 - 1e-6) * (1 + 1e-9)
+    # the interior rows bind: the optimum presses the pressure to the setting between step ends
+    assert np.abs(inner).max() > P_s * (1 - 1e-5)
+    between = np.abs(inner).max(axis=(1, 2)) > P_s * (1 - 1e-5)
+    at_ends = np.abs(bound80.pressures[1:]).max(axis=1) > P_s * (1 - 1e-5)
+    assert np.any(between & ~at_ends)
+
+
 @pytest.mark.parametrize("action_mode", ["independent", "antisymmetric"])
 def test_replay_in_the_env_reproduces_the_prediction(action_mode: str) -> None:
     env = gym.make("TruckRoll-v0", dt=DT, max_episode_steps=STEPS, action_mode=action_mode)
@@ -236,7 +266,7 @@ def test_relaxed_relief_is_a_lower_bound_of_the_bound(
 ) -> None:
     relaxed = clairvoyant_bound(dlc80, config, STEPS, relax_relief=True)
     assert relaxed.peak <= bound80.peak + TOL
-    assert np.abs(relaxed.pressures).max() <= config.actuator.P_s
+    assert np.abs(relaxed.substep_pressures).max() <= config.actuator.P_s * (1 + 1e-9)
 
 
 @pytest.mark.parametrize(
@@ -301,15 +331,46 @@ def test_cli_prints_the_bound_and_zero_current(capsys: pytest.CaptureFixture[str
     assert math.isfinite(bound.solve_time)
 
 
-def test_the_env_relief_clip_can_beat_the_lp_bound() -> None:
-    """The caveat, pinned: the LP excludes relief, and a sequence that opens the relief valves
-    does better in the env than the LP bound; the relaxed-relief LP stays below it (dt = 0.1 s, 3 s).
+def test_the_relaxed_form_is_a_floor_of_every_actuator_within_the_relief_setting(
+    dlc80: sim.Episode, config: sim.EnvConfig, bound80: BoundResult
+) -> None:
+    """The relaxed form (force sources, |dP(t)| <= P_s at every instant): a floor for runs that
+    open the relief valves, it does not need the valve, and it tightens with its resolution.
+
+    Measured here (dt 0.05 s, 5 s): 0.054, 0.144, 0.202, 0.234 at 2, 4, 8, 16 sub-steps, the
+    strict bound 0.478; LQR-FF opens the relief valves (0.804) and stays above it.
     """
-    config = sim.EnvConfig(dt=0.1)
-    episode = _episode(config)
-    strict = clairvoyant_bound(episode, config, 30)
-    relaxed = clairvoyant_bound(episode, config, 30, relax_relief=True)
-    clip = relief_clip_bound(episode, config, 30, time_limit=20.0)
-    assert clip.relief_steps > 0
-    assert clip.peak < 0.95 * strict.peak  # about 13 % below
-    assert relaxed.peak <= clip.dual_bound + TOL <= clip.peak + 2 * TOL
+    floors = [clairvoyant_bound(dlc80, config, STEPS, relax_relief=True, force_substeps=K).peak
+              for K in (2, 4, 8, 16)]  # fmt: skip
+    assert floors == pytest.approx([0.0536, 0.1443, 0.2022, 0.2343], abs=2e-3)
+    assert all(b > a for a, b in zip(floors, floors[1:], strict=False))  # finer, tighter
+    assert floors[-1] < 0.6 * bound80.peak  # and far below the strict bound: the valve counts
+    # no valve in it: a current limit 20 000 times smaller gives the same floor
+    weak = sim.EnvConfig(dt=DT, actuator=config.actuator.replace(i_max=1e-6))
+    weak_floor = clairvoyant_bound(_episode(weak), weak, STEPS, relax_relief=True).peak
+    assert weak_floor == pytest.approx(floors[-1], abs=1e-6)
+    relaxed = clairvoyant_bound(dlc80, config, STEPS, relax_relief=True)
+    assert np.abs(relaxed.substep_pressures).max() <= config.actuator.P_s * (1 + 1e-9)
+    assert not np.any(relaxed.actions)
+    with pytest.raises(ValueError, match="no currents to replay"):
+        ReplayPolicy(relaxed)
+    # LQR-FF opens the relief valves here (11 steps) and keeps off the stops: above the floor
+    pytest.importorskip("control")
+    from agents.controllers.lqr import LQRFeedforwardPolicy
+
+    env = gym.make("TruckRoll-v0", dt=DT, max_episode_steps=STEPS)
+    policy = LQRFeedforwardPolicy(env)
+    policy.reset()
+    obs, info = env.reset(seed=0, options={"manoeuvre": "dlc", "speed_kmh": 80.0,
+                                           "amplitude_deg": 2.2})  # fmt: skip
+    assert np.array_equal(env.unwrapped.episode.steering, dlc80.steering)
+    peak, relief, contact, done = 0.0, 0, 0, False
+    while not done:
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, _, terminated, truncated, info = env.step(action)
+        peak = max(peak, abs(info["R_f"]), abs(info["R_r"]))
+        relief += int(info["relief_active"])
+        contact += int(info["travel_violation"])
+        done = terminated or truncated
+    assert relief > 5 and contact == 0
+    assert relaxed.peak <= peak

@@ -26,7 +26,13 @@ from agents.bounds.preview import (
     plot_bounds,
     preview_bound,
 )
-from agents.bounds.scenarios import draw_scenarios, env_draw, library_scenarios
+from agents.bounds.scenarios import (
+    TREE_BRANCH_FIELDS,
+    draw_scenarios,
+    env_draw,
+    library_scenarios,
+    tree_scenarios,
+)
 from truckroll_env import simulation as sim
 from truckroll_env.units import DEG
 
@@ -80,6 +86,14 @@ def main(argv: list[str] | None = None) -> None:
     )
 
 
+def _jsonable(options: dict) -> dict:
+    """Reset options as JSON values (a shape dataclass as the mapping of its fields)."""
+    import dataclasses
+
+    return {key: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
+            for key, v in options.items()}  # fmt: skip
+
+
 def _parse_preview(text: str) -> float:
     if text.lower() in ("inf", "infinity"):
         return math.inf
@@ -106,10 +120,20 @@ def preview_main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--speed-kmh", type=float, default=80.0)
     parser.add_argument("--seconds", type=float, default=sim.EPISODE_SECONDS, help="horizon (s)")
     parser.add_argument("--dt", type=float, default=sim.DEFAULT_DT, help="control period (s)")
-    parser.add_argument("--set", choices=("drawn", "mirrored", "library"), default="mirrored",
+    parser.add_argument("--set", choices=("drawn", "mirrored", "library", "tree"),
+                        default="mirrored",
                         help="drawn: env draws, random onset and direction; mirrored: the same "
                         "plus every scenario's mirror image (solved by symmetry, half the LP); "
-                        "library: 5 manoeuvres x onsets 1, 2, 3 s x both directions")  # fmt: skip
+                        "library: 5 manoeuvres x onsets 1, 2, 3 s x both directions; tree: "
+                        "--branches futures of one first turn (--manoeuvre), both directions")  # fmt: skip
+    parser.add_argument("--branches", type=int, default=8,
+                        help="tree: the futures of the shared first turn (the set holds twice "
+                             "as many scenarios: each and its mirror image)")  # fmt: skip
+    parser.add_argument("--manoeuvre", choices=tuple(TREE_BRANCH_FIELDS), default="dlc",
+                        help="tree: the manoeuvre whose second part branches")  # fmt: skip
+    parser.add_argument("--force-substeps", type=int, default=None,
+                        help="relaxed form: sub-steps of its mean pressures (default "
+                             "agents.bounds.lp.FORCE_SUBSTEPS)")  # fmt: skip
     parser.add_argument("--form", choices=("both", "strict", "relaxed"), default="both")
     parser.add_argument("--out", type=Path, default=None, help="directory for the figure")
     args = parser.parse_args(argv)
@@ -120,20 +144,26 @@ def preview_main(argv: Sequence[str] | None = None) -> int:
         steps = int(round(args.seconds / config.dt))
         if args.set == "library":
             scenarios = library_scenarios(args.speed_kmh, steps, dt=config.dt)
+        elif args.set == "tree":
+            scenarios = tree_scenarios(args.branches, args.seed, args.speed_kmh, steps,
+                                       args.manoeuvre, dt=config.dt)  # fmt: skip
         else:
             draw = env_draw(args.speed_kmh, dt=config.dt)
             scenarios = draw_scenarios(args.scenarios, args.seed, steps, draw,
                                        both_directions=args.set == "mirrored")  # fmt: skip
         use_mirror = args.set != "drawn"
-        title = (f"{scenarios.n_scenarios} scenarios ({args.set}, seed {args.seed}) at "
+        kind = f"tree of {args.branches} {args.manoeuvre} branches" if args.set == "tree" else args.set
+        title = (f"{scenarios.n_scenarios} scenarios ({kind}, seed {args.seed}) at "
                  f"{args.speed_kmh:g} km/h, {steps} steps of {config.dt:g} s")  # fmt: skip
+        extra = {} if args.force_substeps is None else {"force_substeps": args.force_substeps}
         print(title, flush=True)
         t0 = time.perf_counter()
         forms = {"both": (False, True), "strict": (False,), "relaxed": (True,)}[args.form]
         results: dict[bool, list[PreviewBoundResult]] = {relax: [] for relax in forms}
         for T in args.preview_s:
             for relax in forms:
-                r = preview_bound(scenarios, config, T, use_mirror=use_mirror, relax_relief=relax)
+                r = preview_bound(scenarios, config, T, use_mirror=use_mirror, relax_relief=relax,
+                                  **(extra if relax else {}))  # fmt: skip
                 results[relax].append(r)
                 print(f"  T = {r.preview_s:g} s, {'relaxed' if relax else 'strict'} relief: "
                       f"{r.mean_peak:.4f} ({r.n_variables} columns, {r.n_equalities} + "
@@ -148,13 +178,22 @@ def preview_main(argv: Sequence[str] | None = None) -> int:
     print(format_table(main_form, relaxed if strict is not None else None))
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-        path = args.out / f"preview_bound_{args.speed_kmh:g}.png"
+        stem = f"preview_bound_{args.speed_kmh:g}"
+        if args.set == "tree":
+            stem = f"tree_bound_{args.manoeuvre}_{args.branches}_{args.speed_kmh:g}"
+        path = args.out / f"{stem}.png"
         plot_bounds(main_form, relaxed if strict is not None else None, path, title)
         print(f"figure: {path}")
         # the numbers, for `python -m agents.evaluation RUN ... --tracks FILE`
         record = {
             "set": args.set, "scenarios": args.scenarios, "seed": args.seed,
             "speed_kmh": args.speed_kmh, "steps": steps, "dt": config.dt,
+            "branches": args.branches if args.set == "tree" else None,
+            "manoeuvre": args.manoeuvre if args.set == "tree" else None,
+            # every scenario's env reset: the evaluation runs the policies on exactly these
+            "cases": [None if src is None else {"label": label, "seed": src[0],
+                                                "options": _jsonable(src[1])}
+                      for label, src in zip(scenarios.labels, scenarios.sources, strict=True)],
             "bounds": [
                 {"preview_s": None if math.isinf(r.preview_s) else r.preview_s,
                  "relax_relief": r.relax_relief, "mean_peak": r.mean_peak,
@@ -163,7 +202,10 @@ def preview_main(argv: Sequence[str] | None = None) -> int:
                 for form in results.values() for r in form
             ],
         }  # fmt: skip
-        json_path = args.out / f"preview_bound_{args.speed_kmh:g}.json"
+        name = f"preview_bound_{args.speed_kmh:g}"
+        if args.set == "tree":
+            name = f"tree_bound_{args.manoeuvre}_{args.branches}_{args.speed_kmh:g}"
+        json_path = args.out / f"{name}.json"
         json_path.write_text(json.dumps(record, indent=2))
         print(f"numbers: {json_path}")
     return 0

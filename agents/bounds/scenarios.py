@@ -5,7 +5,9 @@ speed is observed from the start, so scenario sets are grouped by speed); :func:
 draws one from a seed through a ``draw`` function (default :func:`env_draw`: ``TruckRoll-v0``
 reset at the speed, manoeuvre and amplitude as the env draws them) and, while the env cannot draw
 them itself, shifts the onset by whole steps and flips the direction (:func:`transform_episode`);
-:func:`library_scenarios` is the fixed library of every manoeuvre at three onsets, both ways.
+:func:`library_scenarios` is the fixed library of every manoeuvre at three onsets, both ways;
+:func:`tree_scenarios` a set whose scenarios share their start (one first turn, then different
+second turns, holds and amplitudes), where the first samples no longer tell the future.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from truckroll_env import simulation as sim
-from truckroll_env.manoeuvres import ONSET, ONSET_RANGE, nominal_shape
+from truckroll_env.manoeuvres import ONSET, ONSET_RANGE, SHAPES, nominal_shape
 from truckroll_env.units import KMH
 
 #: Steering (rad) and steering rate (rad/s) values closer than this count as equal: two scenarios
@@ -349,3 +351,86 @@ def library_scenarios(
     env.close()
     return scenario_set(items, steps, labels=labels).mirrored()
 
+
+
+#: Per manoeuvre of :func:`tree_scenarios`: the shape fields drawn per branch (the rest of the
+#: shape, its first turn, is the nominal one), and the field that scales the second turn.
+TREE_BRANCH_FIELDS: dict[str, tuple[str, ...]] = {
+    "dlc": ("hold", "second_period", "second_ratio"),
+    "fishhook": ("dwell", "reversal_ramp", "second_ratio", "hold"),
+}
+
+
+def tree_scenarios(
+    branches: int,
+    seed: int,
+    speed_kmh: float,
+    steps: int,
+    manoeuvre: str = "dlc",
+    *,
+    target_peak: float = 0.85,
+    onset_s: float = ONSET,
+    both_directions: bool = True,
+    **env_kwargs: Any,
+) -> ScenarioSet:
+    """Scenarios that share their start: one first turn, then ``branches`` different futures.
+
+    Every scenario is ``TruckRoll-v0``'s ``manoeuvre`` at ``speed_kmh`` from the same onset and
+    direction, with the same first turn (the nominal shape's, of the amplitude that gives the
+    zero-current truck the peak ``target_peak`` on the nominal shape); per branch the fields of
+    :data:`TREE_BRANCH_FIELDS` (for a double lane change the hold, the second period and the
+    second turn's ratio; for a fishhook the dwell before the reversal, the reversal ramp, the
+    second turn's ratio and its hold) are drawn uniformly from the shape's ranges. The amplitude
+    of a branch is the first turn's times ``max(1, second_ratio)`` (the env's profile scales its
+    larger part to 1), so that the first turns agree to the last bit but one. A causal policy
+    cannot tell the branches apart until they part: the causal bound on this set is the price of
+    not knowing the second turn (:func:`agents.bounds.preview.preview_bound`).
+
+    :param branches: number of futures (a positive integer); with ``both_directions`` the set
+        holds twice as many scenarios (each branch and its mirror image).
+    :param seed: seed of the branches' draws (``numpy.random.default_rng``).
+    :param speed_kmh: the speed (km/h); ``steps`` the horizon (steps).
+    :param manoeuvre: ``"dlc"`` or ``"fishhook"``.
+    :param target_peak: zero-current peak ``max|R|`` of the nominal shape, which sets the first
+        turn's amplitude (-).
+    :param onset_s: the shared onset (s).
+    :param env_kwargs: ``gymnasium.make`` arguments (``dt`` ...).
+    :raises ValueError: on a bad argument, naming it.
+    """
+    import gymnasium as gym
+
+    import truckroll_env  # noqa: F401
+
+    if isinstance(branches, bool) or not isinstance(branches, (int, np.integer)) or branches < 1:
+        raise ValueError(f"branches must be a positive integer, got {branches!r}")
+    if manoeuvre not in TREE_BRANCH_FIELDS:
+        raise ValueError(
+            f"manoeuvre must be one of {', '.join(TREE_BRANCH_FIELDS)} for a tree, got {manoeuvre!r}"
+        )
+    env = gym.make("TruckRoll-v0", **env_kwargs)
+    nominal = nominal_shape(manoeuvre)
+    base = {"manoeuvre": manoeuvre, "speed_kmh": float(speed_kmh), "onset_s": float(onset_s),
+            "direction": 1}  # fmt: skip
+    env.reset(seed=0, options={**base, "shape": nominal,
+                               "target_peak_load_transfer": float(target_peak)})  # fmt: skip
+    first_deg = float(np.degrees(env.unwrapped.episode.manoeuvre.amplitude))
+    shape_cls = SHAPES[manoeuvre]
+    rng = np.random.default_rng(seed)
+    items: list[sim.Episode] = []
+    labels: list[str] = []
+    sources: list[tuple[int, dict[str, Any]] | None] = []
+    for b in range(int(branches)):
+        fields = dataclasses.asdict(nominal)
+        for name in TREE_BRANCH_FIELDS[manoeuvre]:
+            low, high = shape_cls.RANGES[name]
+            fields[name] = float(rng.uniform(low, high))
+        options = {**base, "amplitude_deg": first_deg * max(1.0, fields["second_ratio"]),
+                   "shape": fields}  # fmt: skip
+        env.reset(seed=b, options=options)
+        items.append(env.unwrapped.episode)
+        sources.append((b, options))
+        drawn = ", ".join(f"{name} {fields[name]:.2f}" for name in TREE_BRANCH_FIELDS[manoeuvre])
+        labels.append(f"{manoeuvre} tree {b}: {drawn}")
+    env.close()
+    result = scenario_set(items, steps, labels=labels, sources=sources)
+    return result.mirrored() if both_directions else result

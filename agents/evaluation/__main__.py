@@ -14,7 +14,7 @@ from pathlib import Path
 from agents.evaluation.evaluate import BASELINES, evaluate_paths, progress_wanted
 from agents.evaluation.seeds import BOOTSTRAP_SEED, N_RESAMPLES
 from agents.evaluation.suite import suite
-from agents.evaluation.tracks import evaluate_tracks, scenario_cases, tracks_table
+from agents.evaluation.tracks import cases_from_bounds, evaluate_tracks, tracks_table
 from agents.learning.formats import TRUST_FLAG
 from agents.learning.hyperparams import parse_key_values
 from agents.learning.run_folder import BEST_MODEL, MODEL_CHOICES
@@ -61,10 +61,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.tracks is not None:
         try:
             bounds = json.loads(args.tracks.read_text())
-            if bounds.get("set") != "mirrored":
-                raise ValueError(f"{args.tracks}: the per-track table needs a mirrored set")
-            cases = scenario_cases(int(bounds["scenarios"]), int(bounds["seed"]),
-                                   float(bounds["speed_kmh"]))  # fmt: skip
+            cases = cases_from_bounds(bounds)
             rows = evaluate_tracks(args.checkpoints, cases, bounds, trusted=args.trust_checkpoint)
         except (OSError, KeyError, json.JSONDecodeError) as exc:
             print(f"error: cannot read the bounds {args.tracks}: {exc}", file=sys.stderr)
@@ -72,7 +69,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ValueError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        print(f"{len(cases)} scenarios at {bounds['speed_kmh']:g} km/h (seed {bounds['seed']})")
+        kind = (f"a tree of {bounds['branches']} {bounds['manoeuvre']} branches"
+                if bounds.get("set") == "tree" else f"set {bounds.get('set')}")  # fmt: skip
+        print(f"{len(cases)} scenarios ({kind}) at {bounds['speed_kmh']:g} km/h (seed "
+              f"{bounds['seed']})")  # fmt: skip
         print(tracks_table(rows))
         if args.out is not None:
             args.out.mkdir(parents=True, exist_ok=True)

@@ -289,10 +289,84 @@ def test_the_env_replays_every_scenario_and_its_mirror_exactly() -> None:
                          {"preview_s": None, "relax_relief": True, "mean_peak": 0.4}]}  # fmt: skip
     rows = evaluate_tracks([], cases, bounds, baselines={"TruckRoll-v0": ("zero",)})
     zero = next(r for r in rows if r["track"] == "TruckRoll-v0" and r["policy"] == "zero")
-    assert zero["vs_track_bound"] == pytest.approx(zero["mean_peak_R"] / 0.5)
+    assert zero["vs_track_bound"] == pytest.approx(zero["mean_peak_R"] / 0.55)  # relief shut
+    assert zero["vs_track_floor"] == pytest.approx(zero["mean_peak_R"] / 0.5)  # relaxed
     assert zero["vs_clairvoyant"] == pytest.approx(zero["mean_peak_R"] / 0.4)
     # both directions of each case score alike at zero current (a symmetric plant)
     from agents.evaluation.evaluate import evaluate
 
     peaks = [r.peak_R for r in evaluate(["zero"], cases)]
     np.testing.assert_allclose(peaks[:2], peaks[2:], rtol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def tree(config) -> sc.ScenarioSet:
+    """Three futures of one double lane change's first turn, and their mirror images (6)."""
+    return sc.tree_scenarios(3, 0, SPEED_KMH, STEPS, dt=DT)
+
+
+def test_tree_scenarios_share_their_start_and_the_env_replays_each(tree) -> None:
+    steering = tree.steering
+    # the first turn (onset 1 s, period 2.5 s) is shared to the tolerance; the second turns part
+    # where each branch's hold ends: 3.5 s + hold, at steps 71 and 89 here
+    parts = [int(np.argmax(np.abs(steering[s] - steering[0]) > sc.EQUAL_TOL)) for s in (1, 2)]
+    assert parts == [71, 89]
+    assert np.abs(steering[:3, :70] - steering[0, :70]).max() <= sc.EQUAL_TOL
+    assert np.abs(steering[0]).max() > 0.03  # rad: a real lane change
+    np.testing.assert_array_equal(steering[3:], -steering[:3])
+    env = gym.make("TruckRoll-v0", dt=DT)
+    for s, (seed, options) in enumerate(tree.sources):
+        env.reset(seed=seed, options=options)
+        np.testing.assert_array_equal(env.unwrapped.episode.steering[:STEPS], steering[s])
+    env.close()
+    with pytest.raises(ValueError, match="branches must be a positive integer, got 0"):
+        sc.tree_scenarios(0, 0, SPEED_KMH, STEPS, dt=DT)
+    with pytest.raises(ValueError, match="manoeuvre must be one of dlc, fishhook for a tree, got 'step'"):
+        sc.tree_scenarios(2, 0, SPEED_KMH, STEPS, "step", dt=DT)
+
+
+def test_on_a_tree_the_causal_bound_pays_for_not_knowing_the_second_turn(tree, config) -> None:
+    causal = pb.preview_bound(tree, config, 0.0, use_mirror=True)
+    preview = pb.preview_bound(tree, config, 1.0, use_mirror=True)
+    clair = pb.preview_bound(tree, config, math.inf, use_mirror=True)
+    # measured: 0.5419, 0.4961, 0.4932: not knowing the second turn costs 10 % of the peak
+    assert [causal.mean_peak, preview.mean_peak, clair.mean_peak] == pytest.approx(
+        [0.5419, 0.4961, 0.4932], abs=5e-4
+    )
+    assert causal.mean_peak > 1.08 * clair.mean_peak
+    # one current for the shared first turn, whatever follows: equal actions until each part
+    for s in (1, 2):
+        k = int(np.argmax(np.abs(tree.steering[s] - tree.steering[0]) > sc.EQUAL_TOL))
+        np.testing.assert_array_equal(causal.actions[s, :k], causal.actions[0, :k])
+        assert np.abs(causal.actions[s, k:] - causal.actions[0, k:]).max() > 0
+    # and each is what the env's plant does with it, no relief valve opening
+    for s, episode in enumerate(tree.episodes):
+        run = simulate_actions(episode, config, causal.actions[s], STEPS)
+        assert not run.relief.any()
+        assert run.peak == pytest.approx(causal.peaks[s], abs=1e-8)
+    # the relaxed-relief floor (force sources) lies below, and on the same tree
+    floor = pb.preview_bound(tree, config, 0.0, use_mirror=True, relax_relief=True)
+    assert floor.mean_peak < causal.mean_peak - 0.1
+
+
+def test_cli_writes_a_tree_the_evaluation_reads_back(tmp_path, capsys, tree) -> None:
+    import json
+
+    from agents.evaluation.tracks import cases_from_bounds
+
+    argv = ["--set", "tree", "--branches", "3", "--seed", "0", "--preview-s", "0", "--dt",
+            str(DT), "--seconds", "5", "--form", "strict", "--out", str(tmp_path)]  # fmt: skip
+    assert bounds_cli.preview_main(argv) == 0
+    assert "6 scenarios (tree of 3 dlc branches, seed 0)" in capsys.readouterr().out
+    record = json.loads((tmp_path / "tree_bound_dlc_3_80.json").read_text())
+    assert record["set"] == "tree" and record["branches"] == 3
+    assert record["bounds"][0]["mean_peak"] == pytest.approx(0.5419, abs=5e-4)
+    cases = cases_from_bounds(record)
+    assert len(cases) == 6
+    env = gym.make("TruckRoll-v0", dt=DT)
+    for case, steering in zip(cases, tree.steering, strict=True):
+        env.reset(seed=case.seed, options=case.options)
+        np.testing.assert_array_equal(env.unwrapped.episode.steering[:STEPS], steering)
+    env.close()
+    with pytest.raises(ValueError, match="records no cases and its set is 'library'"):
+        cases_from_bounds({"set": "library", "bounds": []})

@@ -224,6 +224,7 @@ def test_the_per_track_table_pools_a_configurations_seeds(monkeypatch) -> None:
     assert pooled["mean_peak_R"] == pytest.approx(0.75, abs=1e-12)
     low, high = pooled["mean_peak_R_ci"]
     assert 0.7 - 1e-12 <= low < 0.75 < high <= 0.8 + 1e-12
-    assert pooled["vs_track_bound_relief_shut"] == pytest.approx(0.75 / 0.5)
+    assert pooled["vs_track_bound"] == pytest.approx(0.75 / 0.5)  # relief shut: the reference
+    assert pooled["vs_clairvoyant"] == pytest.approx(0.75 / 0.4)
     assert {r["policy"] for r in causal} >= {"s0", "s1", "s2"}
     assert "0.750 [" in tracks.tracks_table(rows)

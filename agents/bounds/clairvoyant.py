@@ -47,6 +47,7 @@ from agents.bounds.lp import (
     LPStats,
     block_bounds,
     block_columns,
+    block_cuts,
     block_equalities,
     check_options,
     check_positive,
@@ -229,6 +230,8 @@ def clairvoyant_bound(
     Z = sp.csr_matrix(np.tile(z_col, (N, 1)))  # one peak z for the whole episode
     A_ub = sp.hstack([Z, G, sp.csr_matrix((G.shape[0], n_var - ix - N * n))], format="csr")
     b_ub = np.tile(b_row, N)
+    C_ub, c_ub = block_cuts(rows, cols, n_var)  # the form's own rows (the moments' tangents)
+    A_ub, b_ub = sp.vstack([A_ub, C_ub], format="csr"), np.r_[b_ub, c_ub]
 
     # bounds: z >= 0; the form's own (pressures, currents, means, slack)
     lower = np.full(n_var, -np.inf)

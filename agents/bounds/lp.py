@@ -52,7 +52,7 @@ HIGHS_METHODS = ("highs-ipm", "highs-ds", "highs")
 #: Resolution of the relaxed-relief form's pressure: sub-steps per control step over which it
 #: takes the mean pressure as its variable (:func:`force_source_plant`). Valid at any value (the
 #: error of the means is a bounded slack); finer is tighter and larger (docs/oracle.md).
-FORCE_SUBSTEPS = 16
+FORCE_SUBSTEPS = 4
 #: The grid of the slack's integral (points per sub-step) and its safety factor: the slack
 #: bound is an upper sum of ``|kernel - mean|`` on that grid, times the factor.
 SLACK_GRID = 256
@@ -210,6 +210,8 @@ class StepRows:
     :param X: rows on the states; ``U`` on the currents (or None); ``b`` the right-hand side.
     :param state_lower: ``(M n_state,)`` bounds of the state columns; ``state_upper`` alike.
     :param extras: per extra group ``(name, rows on it, lower, upper)``, in column order.
+    :param cuts: inequality rows ``cuts[0] @ extras <= cuts[1]`` on the extra columns (all
+        groups in order), or None.
     """
 
     n_state: int
@@ -220,6 +222,7 @@ class StepRows:
     state_lower: np.ndarray
     state_upper: np.ndarray
     extras: tuple[tuple[str, sp.csr_matrix, np.ndarray, np.ndarray], ...]
+    cuts: tuple[sp.csr_matrix, np.ndarray] | None = None
 
     @property
     def n_rows(self) -> int:
@@ -316,7 +319,9 @@ class ForceSourcePlant:
     :param substeps: ``K``, the sub-steps over which the pressure's mean is a variable.
     :param S: ``(6,)`` the vehicle states' scales.
     :param Phi: ``(6, 6)`` the scaled vehicle's transition over a step; ``G`` ``(K, 6, 2)`` the
-        step end per unit mean pressure of sub-step ``i``; ``Gw`` ``(6,)`` per rad of steering.
+        step end per unit mean pressure of sub-step ``i``; ``H`` ``(K, 6, 2)`` per unit
+        normalised first moment of sub-step ``i`` (None without moments); ``Gw`` ``(6,)`` per
+        rad of steering.
     :param eps: ``(6,)`` the slack bound (scaled): ``P_s`` times the integral over the step of
         ``sum_c |kernel - G[i] / h|``, ``kernel(tau) = e^{A_v (dt - tau)} B_p``, an upper sum on
         :data:`SLACK_GRID` points per sub-step times :data:`SLACK_SAFETY`.
@@ -327,6 +332,7 @@ class ForceSourcePlant:
     S: np.ndarray
     Phi: np.ndarray
     G: np.ndarray
+    H: np.ndarray | None
     Gw: np.ndarray
     eps: np.ndarray
     Cs: np.ndarray
@@ -337,6 +343,7 @@ def force_source_plant(
     config: sim.EnvConfig,
     substeps: int = FORCE_SUBSTEPS,
     vehicle: VehicleParams | None = None,
+    moments: bool = True,
 ) -> ForceSourcePlant:
     """The relaxed-relief form's plant: the vehicle with the pressures as bounded free inputs.
 
@@ -352,10 +359,17 @@ def force_source_plant(
     remainder) with the env's own vehicle states at every step end: a floor at every ``K``,
     tighter as ``K`` grows (``eps = O(dt / K)``).
 
+    With ``moments`` each sub-step also carries the pressure's first moment
+    ``nu_i = int (tau - c_i) dP dtau / (P_s h^2 / 4)`` (``c_i`` its centre; ``|nu_i| <= 1`` for
+    every ``|dP| <= P_s``) against the kernel's slope over the sub-step (its least-squares line),
+    and the remainder is what the line leaves: ``eps = O((dt / K)^2)``, the same floor with far
+    fewer sub-steps.
+
     :param model: the 14-state plant with actuators.
     :param config: the env configuration (dt, ``P_s``).
     :param substeps: ``K`` (a positive integer).
     :param vehicle: whose lift-off roll scales the axle rolls (:func:`axle_scales`).
+    :param moments: carry each sub-step's first moment of the pressure too.
     :raises ValueError: on a bad ``substeps``.
     :raises RuntimeError: if a spool or a pressure enters the vehicle otherwise than assumed.
     """
@@ -394,9 +408,18 @@ def force_source_plant(
         E = step_fine @ E
         values.append(E @ Bp)
     kern = np.stack(values)  # (K n_grid + 1, 6, 2) at s = 0 .. dt
+    H = np.zeros_like(G)  # the step end per unit normalised first moment of sub-step i
     for i in range(K):  # sub-step i covers tau in [i h, (i + 1) h], s in [dt - (i+1) h, dt - i h]
         lo = (K - 1 - i) * n_grid
-        dev = np.abs(kern[lo : lo + n_grid + 1] - G[i][None] / h)  # (n_grid + 1, 6, 2)
+        piece = kern[lo : lo + n_grid + 1]  # (n_grid + 1, 6, 2), s ascending: tau descending
+        offset = (dt - np.arange(lo, lo + n_grid + 1) * (h / n_grid)) - (i + 0.5) * h
+        line = np.broadcast_to(G[i][None] / h, piece.shape)
+        if moments:  # the least-squares slope of the kernel over the sub-step (trapezoid)
+            moment = np.trapezoid(piece * offset[:, None, None], dx=h / n_grid, axis=0)
+            slope = 12.0 * moment / h**3  # int (tau - c)^2 dtau = h^3 / 12
+            line = line + slope[None] * offset[:, None, None]
+            H[i] = slope * h**2 / 4.0
+        dev = np.abs(piece - line)
         upper_sum = np.maximum(dev[:-1], dev[1:]).sum(axis=0) * (h / n_grid)  # (6, 2)
         eps += upper_sum.sum(axis=1)
     eps *= P_s * SLACK_SAFETY
@@ -405,6 +428,7 @@ def force_source_plant(
         S=S,
         Phi=Phi_dt * S[None, :] / S[:, None],
         G=G * P_s / S[None, :, None],
+        H=H * P_s / S[None, :, None] if moments else None,
         Gw=Gw[:, 0] / S,
         eps=eps / S,
         Cs=C[:, :N_VEHICLE] * S[None, :],
@@ -414,10 +438,11 @@ def force_source_plant(
 def force_source_rows(plant: ForceSourcePlant, parent: np.ndarray, steering: np.ndarray) -> StepRows:
     """The relaxed-relief form on blocks (see :func:`step_rows` for ``parent``, ``steering``).
 
-    Rows, per block: ``y_g - Phi y_parent - sum_i G_i p_g,i - e_g = Gw w_g`` (6 rows); extra
-    columns: the mean pressures ``p_g,i`` (``2 K``, within ``+-1``: ``|dP| <= P_s``, exactly the
-    setting: a floor) and the slack ``e_g`` (6, within ``+-eps``). No currents: the form does not
-    need the valve.
+    Rows, per block: ``y_g - Phi y_parent - sum_i (G_i p_g,i + H_i nu_g,i) - e_g = Gw w_g``
+    (6 rows); extra columns: the mean pressures ``p_g,i`` (``2 K``, within ``+-1``: ``|dP| <=
+    P_s``, exactly the setting: a floor), their first moments ``nu_g,i`` (``2 K``, within
+    ``+-1``; with moments) and the slack ``e_g`` (6, within ``+-eps``). No currents: the form
+    does not need the valve.
     """
     parent, w = _check_blocks(parent, steering)
     M, n, K = parent.size, N_VEHICLE, plant.substeps
@@ -428,12 +453,57 @@ def force_source_rows(plant: ForceSourcePlant, parent: np.ndarray, steering: np.
     E = -sp.eye(M * n, format="csr")
     b = (w[:, None] * plant.Gw[None, :]).reshape(-1)
     eps = np.tile(plant.eps, M)
-    extras = (
-        ("mean_pressures", Pm, np.full(M * 2 * K, -1.0), np.full(M * 2 * K, 1.0)),
-        ("slack", E, -eps, eps),
+    unit = (np.full(M * 2 * K, -1.0), np.full(M * 2 * K, 1.0))
+    extras: tuple[tuple[str, sp.csr_matrix, np.ndarray, np.ndarray], ...] = (
+        ("mean_pressures", Pm, *unit),
     )
+    cuts = None
+    if plant.H is not None:  # the first moments, |nu| <= 1
+        Hcat = np.concatenate(list(plant.H), axis=1)
+        extras += (("pressure_moments", -sp.kron(sp.eye(M), sp.csr_matrix(Hcat), format="csr"),
+                    *unit),)  # fmt: skip
+        cuts = _moment_cuts(M, 2 * K)
+    extras += (("slack", E, -eps, eps),)
     return StepRows(n_state=n, Cs=plant.Cs, X=X, U=None, b=b, state_lower=np.full(M * n, -np.inf),
-                    state_upper=np.full(M * n, np.inf), extras=extras)  # fmt: skip
+                    state_upper=np.full(M * n, np.inf), extras=extras, cuts=cuts)  # fmt: skip
+
+
+#: tangents ``(mu0, 1 + mu0^2)`` of the moment's bound ``|nu| <= 1 - mu^2``:
+#: ``|nu| + 2 mu0 |mu| <= 1 + mu0^2`` holds wherever ``|nu| <= 1 - mu^2``
+MOMENT_TANGENTS = (0.5, 1.0)
+
+
+def _moment_cuts(M: int, pairs: int) -> tuple[sp.csr_matrix, np.ndarray]:
+    """The rows ``+-nu +- 2 mu0 mu <= 1 + mu0^2`` per mean ``mu`` and moment ``nu`` of one
+    sub-step and axle (``|nu| <= 1 - mu^2`` for every ``|dP| <= P_s``: with ``dP = -P_s`` on a
+    part and ``+P_s`` on the rest the moment is ``1 - mu^2``, and no pressure does more), on the
+    extra columns ``[mu (M pairs) | nu (M pairs) | slack]``."""
+    rows, cols, vals, rhs = [], [], [], []
+    r = 0
+    for g in range(M):
+        for q in range(pairs):
+            mu, nu = g * pairs + q, M * pairs + g * pairs + q
+            for mu0 in MOMENT_TANGENTS:
+                for sn in (1.0, -1.0):
+                    for sm in (1.0, -1.0):
+                        rows += [r, r]
+                        cols += [nu, mu]
+                        vals += [sn, sm * 2.0 * mu0]
+                        rhs.append(1.0 + mu0**2)
+                        r += 1
+    width = 2 * M * pairs + M * N_VEHICLE
+    return sp.csr_matrix((vals, (rows, cols)), shape=(r, width)), np.array(rhs)
+
+
+def block_cuts(rows: StepRows, cols: dict[str, slice], n_var: int) -> tuple[sp.csr_matrix, np.ndarray]:
+    """The form's inequality rows over all ``n_var`` columns (none: an empty block)."""
+    if rows.cuts is None:
+        return sp.csr_matrix((0, n_var)), np.zeros(0)
+    first = cols[rows.extras[0][0]].start
+    A, b = rows.cuts
+    lead = sp.csr_matrix((A.shape[0], first))
+    tail = sp.csr_matrix((A.shape[0], n_var - first - A.shape[1]))
+    return sp.hstack([lead, A, tail], format="csr"), b
 
 
 def block_columns(rows: StepRows, M: int, lead: int) -> dict[str, slice]:

@@ -41,6 +41,7 @@ from agents.bounds.lp import (
     LPStats,
     block_bounds,
     block_columns,
+    block_cuts,
     block_equalities,
     check_options,
     force_source_plant,
@@ -392,8 +393,9 @@ def _solve_tree(
           np.r_[tree.parent[child], child])),
         shape=(child.size, n_var),
     )  # fmt: skip
-    A_ub = sp.vstack([per_node, run], format="csr")
-    b_ub = np.r_[np.tile(b_row, M), np.zeros(child.size)]
+    C_ub, c_ub = block_cuts(rows, cols, n_var)  # the form's own rows (the moments' tangents)
+    A_ub = sp.vstack([per_node, run, C_ub], format="csr")
+    b_ub = np.r_[np.tile(b_row, M), np.zeros(child.size), c_ub]
 
     lower = np.full(n_var, -np.inf)
     upper = np.full(n_var, np.inf)

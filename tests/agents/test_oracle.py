@@ -337,14 +337,21 @@ def test_the_relaxed_form_is_a_floor_of_every_actuator_within_the_relief_setting
     """The relaxed form (force sources, |dP(t)| <= P_s at every instant): a floor for runs that
     open the relief valves, it does not need the valve, and it tightens with its resolution.
 
-    Measured here (dt 0.05 s, 5 s): 0.054, 0.144, 0.202, 0.234 at 2, 4, 8, 16 sub-steps, the
-    strict bound 0.478; LQR-FF opens the relief valves (0.804) and stays above it.
+    Measured here (dt 0.05 s, 5 s): 0.117, 0.225, 0.258 at 1, 2, 4 sub-steps (0.266, 0.268,
+    0.269 at 8, 16, 32: converged), the strict bound 0.478; LQR-FF opens the relief valves (0.804)
+    and stays above it. Without the moments the same sub-steps give 0, 0.054, 0.144.
     """
     floors = [clairvoyant_bound(dlc80, config, STEPS, relax_relief=True, force_substeps=K).peak
-              for K in (2, 4, 8, 16)]  # fmt: skip
-    assert floors == pytest.approx([0.0536, 0.1443, 0.2022, 0.2343], abs=2e-3)
+              for K in (1, 2, 4)]  # fmt: skip
+    assert floors == pytest.approx([0.1168, 0.2254, 0.2579], abs=2e-3)
     assert all(b > a for a, b in zip(floors, floors[1:], strict=False))  # finer, tighter
     assert floors[-1] < 0.6 * bound80.peak  # and far below the strict bound: the valve counts
+    # the first moments carry the floor: without them the same resolution is far looser
+    from agents.bounds import lp
+
+    plain = lp.force_source_plant(dlc80.plant.model, config, 4, moments=False)
+    with_moments = lp.force_source_plant(dlc80.plant.model, config, 4)
+    assert np.all(with_moments.eps < 0.11 * plain.eps)  # measured: 0.047-0.10 of it
     # no valve in it: a current limit 20 000 times smaller gives the same floor
     weak = sim.EnvConfig(dt=DT, actuator=config.actuator.replace(i_max=1e-6))
     weak_floor = clairvoyant_bound(_episode(weak), weak, STEPS, relax_relief=True).peak

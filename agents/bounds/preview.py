@@ -403,10 +403,12 @@ def _solve_tree(
     block_bounds(rows, cols, lower, upper)
     if zero_until_seen:
         unseen = np.flatnonzero(tree.unseen)
-        if relax_relief:  # no current there: no pressure either
-            K = forces.substeps
-            at = cols["mean_pressures"].start + (unseen[:, None] * 2 * K + np.arange(2 * K)).ravel()
-            lower[at] = upper[at] = 0.0
+        if relax_relief:  # nothing seen: no pressure, no moment, no slack (by the symmetry)
+            for key, width in (("mean_pressures", 2 * forces.substeps),
+                               ("pressure_moments", 2 * forces.substeps), ("slack", n)):  # fmt: skip
+                if key in cols:
+                    at = cols[key].start + (unseen[:, None] * width + np.arange(width)).ravel()
+                    lower[at] = upper[at] = 0.0
         else:
             for key in ("a+", "a-"):
                 for c in range(2):

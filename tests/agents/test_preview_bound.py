@@ -347,6 +347,9 @@ def test_on_a_tree_the_causal_bound_pays_for_not_knowing_the_second_turn(tree, c
     # the relaxed-relief floor (force sources) lies below, and on the same tree
     floor = pb.preview_bound(tree, config, 0.0, use_mirror=True, relax_relief=True)
     assert floor.mean_peak < causal.mean_peak - 0.1
+    # its mirror shortcut is exact too (nothing seen: no pressure, moment or slack)
+    full = pb.preview_bound(tree, config, 0.0, relax_relief=True)
+    assert floor.mean_peak == pytest.approx(full.mean_peak, abs=TOL)
 
 
 def test_cli_writes_a_tree_the_evaluation_reads_back(tmp_path, capsys, tree) -> None:

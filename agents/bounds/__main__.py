@@ -198,7 +198,7 @@ def preview_main(argv: Sequence[str] | None = None) -> int:
                 {"preview_s": None if math.isinf(r.preview_s) else r.preview_s,
                  "relax_relief": r.relax_relief, "mean_peak": r.mean_peak,
                  "columns": r.n_variables, "rows": r.n_equalities + r.n_inequalities,
-                 "solve_s": r.solve_time}
+                 "nodes": r.n_nodes, "solve_s": r.solve_time, "message": r.message}
                 for form in results.values() for r in form
             ],
         }  # fmt: skip

@@ -17,9 +17,14 @@ prefix holds the current ``u_k``, the state ``x_{k+1}`` (equal within a group: i
 past steering and currents) and the running peak ``m_{k+1} >= max(m_k, |R(x_{k+1})|)``; the
 objective is the scenario-weighted sum of the last nodes' running peaks. See ``docs/oracle.md``.
 
-Run ``python -m agents.bounds preview --preview-s 0 0.5 1 2 inf --scenarios 15 --seed 0 --out
-DIR`` (15 draws and their mirror images: the 30-scenario table of ``docs/oracle.md``, about 25
-minutes).
+Every node's step keeps the pressures below ``P_s`` at its end and at the env's interior sub-step
+instants (:func:`agents.bounds.lp.step_rows`), so each scenario's optimum replays in the env with
+the relief valves shut; ``relax_relief=True`` is the floor for every policy, relief valves open
+or shut (:func:`agents.bounds.lp.force_source_rows`).
+
+Run ``python -m agents.bounds preview --set tree --branches 8 --preview-s 0 1 inf --form strict
+--out DIR`` (a tree of 8 futures of one first turn and their mirror images: the causal track's
+reference, docs/oracle.md), or ``--scenarios 8 --seed 10000`` for 16 drawn scenarios.
 """
 
 from __future__ import annotations

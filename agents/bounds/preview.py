@@ -17,9 +17,14 @@ prefix holds the current ``u_k``, the state ``x_{k+1}`` (equal within a group: i
 past steering and currents) and the running peak ``m_{k+1} >= max(m_k, |R(x_{k+1})|)``; the
 objective is the scenario-weighted sum of the last nodes' running peaks. See ``docs/oracle.md``.
 
-Run ``python -m agents.bounds preview --preview-s 0 0.5 1 2 inf --scenarios 15 --seed 0 --out
-DIR`` (15 draws and their mirror images: the 30-scenario table of ``docs/oracle.md``, about 25
-minutes).
+Every node's step keeps the pressures below ``P_s`` at its end and at the env's interior sub-step
+instants (:func:`agents.bounds.lp.step_rows`), so each scenario's optimum replays in the env with
+the relief valves shut; ``relax_relief=True`` is the floor for every policy, relief valves open
+or shut (:func:`agents.bounds.lp.force_source_rows`).
+
+Run ``python -m agents.bounds preview --set tree --branches 8 --preview-s 0 1 inf --form strict
+--out DIR`` (a tree of 8 futures of one first turn and their mirror images: the causal track's
+reference, docs/oracle.md), or ``--scenarios 8 --seed 10000`` for 16 drawn scenarios.
 """
 
 from __future__ import annotations
@@ -35,15 +40,21 @@ import numpy as np
 import scipy.sparse as sp
 
 from agents.bounds.lp import (
-    N_STATES,
+    FORCE_SUBSTEPS,
     PRESSURES,
     TIE_BREAK,
     LPStats,
-    bound_pressures,
+    block_bounds,
+    block_columns,
+    block_cuts,
+    block_equalities,
     check_options,
+    force_source_plant,
+    force_source_rows,
     output_rows,
     scaled_plant,
     solve,
+    step_rows,
 )
 from agents.bounds.scenarios import EQUAL_TOL, ScenarioSet
 from truckroll_env import simulation as sim
@@ -141,7 +152,8 @@ class PreviewBoundResult(LPStats):
     :param actions: ``(S, N, 4)`` normalised env actions per scenario (equal where the tree says).
     :param R: ``(S, N + 1, 2)`` predicted ``R_f, R_r``; ``susp_roll`` the same for ``phi - phi_u``
         (rad); ``pressures`` ``(S, N + 1, 2)`` the reduced ``dP_f, dP_r`` (Pa).
-    :param relax_relief: whether the relief was relaxed (free pressure reset).
+    :param relax_relief: whether this is the relaxed-relief form (force sources; its actions are
+        zeros and its pressures past ``k = 0`` NaN: not variables of that form).
     :param n_nodes: tree nodes.
     :param symmetry: ``"none"``, or ``"mirror"`` if only one direction was solved and mirrored.
     :param n_subtrees: independent LPs solved (scenarios apart from step 0 on share nothing);
@@ -216,6 +228,7 @@ def preview_bound(
     zero_until_seen: bool = False,
     use_mirror: bool = False,
     method: str = "highs-ipm",
+    force_substeps: int = FORCE_SUBSTEPS,
 ) -> PreviewBoundResult:
     """The least mean peak ``max|R|`` over ``scenarios`` of any policy with ``preview_s`` of preview.
 
@@ -226,9 +239,10 @@ def preview_bound(
     :param scenarios: the scenario set (one plant); its steering must cover the horizon.
     :param config: the env configuration (dt and limits) the scenarios were drawn with.
     :param preview_s: preview ``T`` (s), a whole number of steps, or ``math.inf``.
-    :param relax_relief: let a free relief flow reset the pressures (within ``|dP| <= P_s``), as
-        ``clairvoyant_bound(relax_relief=True)``: a bound valid for policies that open the relief
-        valves too (see ``docs/oracle.md``).
+    :param relax_relief: the floor for every policy, relief valves open or shut: the actuators as
+        force sources (``|dP(t)| <= P_s`` at every instant), as
+        ``clairvoyant_bound(relax_relief=True)`` (see ``docs/oracle.md``); no currents.
+    :param force_substeps: its resolution (:func:`agents.bounds.lp.force_source_plant`).
     :param travel_limit: impose ``|phi - phi_u| <= susp_roll_max`` per axle.
     :param tie_break: weight of the scenario-weighted L1 norm of the normalised currents.
     :param zero_until_seen: force zero current at every node that has observed only zeros (no
@@ -260,7 +274,8 @@ def preview_bound(
             raise ValueError("use_mirror: a scenario's steering and rate start in opposite senses")
         keep = np.flatnonzero((direction > 0) | ((direction == 0) & (partner >= np.arange(S_all))))
         solved = _solve(steering[keep], None if rates is None else rates[keep], scenarios.plant,
-                        config, P, relax_relief, travel_limit, tie_break, True, method)  # fmt: skip
+                        config, P, relax_relief, force_substeps, travel_limit, tie_break, True,
+                        method)  # fmt: skip
         index = np.zeros(S_all, dtype=np.int64)
         sign = np.ones(S_all)
         index[keep] = np.arange(keep.size)
@@ -270,8 +285,8 @@ def preview_bound(
                   for k, v in solved["arrays"].items()}  # fmt: skip
         symmetry = "mirror"
     else:
-        solved = _solve(steering, rates, scenarios.plant, config, P, relax_relief, travel_limit,
-                        tie_break, zero_until_seen, method)  # fmt: skip
+        solved = _solve(steering, rates, scenarios.plant, config, P, relax_relief, force_substeps,
+                        travel_limit, tie_break, zero_until_seen, method)  # fmt: skip
         arrays = solved["arrays"]
         symmetry = "none"
     return PreviewBoundResult(
@@ -296,6 +311,7 @@ def _solve(
     config: sim.EnvConfig,
     P: int | None,
     relax_relief: bool,
+    force_substeps: int,
     travel_limit: bool,
     tie_break: float,
     zero_until_seen: bool,
@@ -308,14 +324,14 @@ def _solve(
     """
     roots = build_tree(steering, P, rates).node_of[:, 0]
     if np.all(roots == roots[0]):
-        return _solve_tree(steering, rates, plant, config, P, relax_relief, travel_limit,
-                           tie_break, zero_until_seen, method)  # fmt: skip
+        return _solve_tree(steering, rates, plant, config, P, relax_relief, force_substeps,
+                           travel_limit, tie_break, zero_until_seen, method)  # fmt: skip
     parts = []
     for root in np.unique(roots):
         members = np.flatnonzero(roots == root)
         sub_rates = None if rates is None else rates[members]
         parts.append((members, _solve_tree(steering[members], sub_rates, plant, config, P,
-                                           relax_relief, travel_limit, tie_break,
+                                           relax_relief, force_substeps, travel_limit, tie_break,
                                            zero_until_seen, method)))  # fmt: skip
     arrays: dict[str, np.ndarray] = {}
     for key, value in parts[0][1]["arrays"].items():
@@ -338,6 +354,7 @@ def _solve_tree(
     config: sim.EnvConfig,
     P: int | None,
     relax_relief: bool,
+    force_substeps: int,
     travel_limit: bool,
     tie_break: float,
     zero_until_seen: bool,
@@ -345,69 +362,68 @@ def _solve_tree(
 ) -> dict[str, Any]:
     t0 = time.perf_counter()
     S_n, N = steering.shape
-    n = N_STATES
     tree = build_tree(steering, P, rates)
     M = tree.n_nodes
-    m = scaled_plant(plant.model, config, vehicle=plant.model.vehicle)
-    As, Bs, ws, Cs, Sc = m.As, m.Bs, m.ws, m.Cs, m.S
-    act = config.actuator
     limit = config.vehicle.susp_roll_max if travel_limit else None
 
-    # columns: xs (M n) | a+ (M 2) | a- (M 2) | m (M)
-    ix, ip = 0, M * n
-    im = ip + 2 * M
-    iz = im + 2 * M
-    ir = iz + M
-    n_var = ir
-
-    has_parent = tree.parent >= 0
-    child = np.flatnonzero(has_parent)
-    Pmat = sp.csr_matrix(
-        (np.ones(child.size), (child, tree.parent[child])), shape=(M, M)
-    )  # node -> its parent
-    X = sp.eye(M * n, format="csr") - sp.kron(Pmat, sp.csr_matrix(As), format="csr")
-    U = sp.kron(sp.eye(M), sp.csr_matrix(Bs), format="csr")
-    A_eq = sp.hstack([X, -U, U, sp.csr_matrix((M * n, M))], format="csr")
     # steering of each node at its own step (equal within the node)
     step_of = np.repeat(np.arange(N), np.diff(tree.offsets))
     member = np.zeros(M, dtype=np.int64)
     member[tree.node_of.T.reshape(-1)] = np.tile(np.arange(S_n), N)
     w_node = steering[member, step_of]
-    b_eq = (w_node[:, None] * ws[None, :]).reshape(-1)
+    # each node's step from its parent's state, in the form asked (agents.bounds.lp)
+    vehicle = plant.model.vehicle
     if relax_relief:
-        # a free relief flow r in the pressure rows (dP_{k+1} = ... + r_k, |dP| <= P_s) makes
-        # those rows say nothing: drop them (and r) rather than carry free columns, which stall
-        # the interior-point solver (measured: status 4 on the 30-scenario library)
-        kept = np.flatnonzero(~np.isin(np.arange(M * n) % n, PRESSURES))
-        A_eq, b_eq = A_eq[kept], b_eq[kept]
+        forces = force_source_plant(plant.model, config, force_substeps, vehicle=vehicle)
+        rows = force_source_rows(forces, tree.parent, w_node)
+    else:
+        m = scaled_plant(plant.model, config, vehicle=vehicle)
+        rows = step_rows(m, tree.parent, w_node)
+    n = rows.n_state
+
+    # columns: m (M running peaks) | states | a+ | a- (strict) | the form's extra groups
+    cols = block_columns(rows, M, M)
+    n_var = cols["end"].start
+    A_eq = block_equalities(rows, sp.csr_matrix((rows.n_rows, M)))
+    b_eq = rows.b
 
     # per node: +-R_{f,r}(xs) - m <= 0, +-s_{f,r}(xs) <= limit; per child: m_parent - m <= 0
-    G, z_col, b_row = output_rows(Cs, limit, M)
+    child = np.flatnonzero(tree.parent >= 0)
+    G, z_col, b_row = output_rows(rows.Cs, limit, M)
     Z = sp.kron(sp.eye(M), sp.csr_matrix(z_col), format="csr")  # each node its running peak m
-    per_node = sp.hstack([G, sp.csr_matrix((G.shape[0], 4 * M)), Z])
+    per_node = sp.hstack([Z, G, sp.csr_matrix((G.shape[0], n_var - M - M * n))], format="csr")
     run = sp.csr_matrix(
         (np.r_[np.ones(child.size), -np.ones(child.size)],
          (np.r_[np.arange(child.size), np.arange(child.size)],
-          np.r_[iz + tree.parent[child], iz + child])),
+          np.r_[tree.parent[child], child])),
         shape=(child.size, n_var),
     )  # fmt: skip
-    A_ub = sp.vstack([per_node, run], format="csr")
-    b_ub = np.r_[np.tile(b_row, M), np.zeros(child.size)]
+    C_ub, c_ub = block_cuts(rows, cols, n_var)  # the form's own rows (the moments' tangents)
+    A_ub = sp.vstack([per_node, run, C_ub], format="csr")
+    b_ub = np.r_[np.tile(b_row, M), np.zeros(child.size), c_ub]
 
     lower = np.full(n_var, -np.inf)
     upper = np.full(n_var, np.inf)
-    bound_pressures(lower, upper, ix, ip, act.P_s, Sc)
-    lower[ip:iz], upper[ip:iz] = 0.0, 1.0
+    lower[:M] = 0.0
+    block_bounds(rows, cols, lower, upper)
     if zero_until_seen:
-        for base in (ip, im):
-            for c in range(2):
-                upper[base + 2 * np.flatnonzero(tree.unseen) + c] = 0.0
-    lower[iz:ir] = 0.0
+        unseen = np.flatnonzero(tree.unseen)
+        if relax_relief:  # nothing seen: no pressure, no moment, no slack (by the symmetry)
+            for key, width in (("mean_pressures", 2 * forces.substeps),
+                               ("pressure_moments", 2 * forces.substeps), ("slack", n)):  # fmt: skip
+                if key in cols:
+                    at = cols[key].start + (unseen[:, None] * width + np.arange(width)).ravel()
+                    lower[at] = upper[at] = 0.0
+        else:
+            for key in ("a+", "a-"):
+                for c in range(2):
+                    upper[cols[key].start + 2 * unseen + c] = 0.0
     weight = np.bincount(tree.node_of.reshape(-1), minlength=M) / S_n  # scenarios per node / S
     cost = np.zeros(n_var)
     last = np.arange(tree.offsets[N - 1], M)
-    cost[iz + last] = weight[last]
-    cost[ip:iz] = 2.0 * tie_break * np.tile(np.repeat(weight, 2), 2)
+    cost[last] = weight[last]
+    if not relax_relief:
+        cost[cols["a+"]] = cost[cols["a-"]] = 2.0 * tie_break * np.repeat(weight, 2)
     build_time = time.perf_counter() - t0
 
     res, solve_time = solve(cost, A_ub, b_ub, A_eq, b_eq, lower, upper, method)
@@ -418,11 +434,18 @@ def _solve_tree(
             f"{'inf' if P is None else P} steps"
         )
 
-    xs = res.x[ix:ip].reshape(M, n)
-    a = res.x[ip:im].reshape(M, 2) - res.x[im:iz].reshape(M, 2)
-    x_scn = np.zeros((S_n, N + 1, n))
-    x_scn[:, 1:] = xs[tree.node_of] * Sc[None, None, :]
-    out = x_scn @ m.C.T  # (S, N+1, 4): R_f, R_r, s_f, s_r
+    y = res.x[cols["states"]].reshape(M, n)
+    y_scn = np.zeros((S_n, N + 1, n))
+    y_scn[:, 1:] = y[tree.node_of]
+    out = y_scn @ rows.Cs.T  # (S, N+1, 4): R_f, R_r, s_f, s_r
+    if relax_relief:
+        a = np.zeros((M, 2))
+        pressures = np.full((S_n, N + 1, 2), np.nan)
+        pressures[:, 0] = 0.0
+    else:
+        a = res.x[cols["a+"]].reshape(M, 2) - res.x[cols["a-"]].reshape(M, 2)
+        x_scn = y_scn * m.S[None, None, :]
+        pressures = x_scn[..., list(PRESSURES)].copy()
     a_scn = np.clip(a[tree.node_of], -1.0, 1.0)
     actions = np.stack([-a_scn[..., 0], a_scn[..., 0], -a_scn[..., 1], a_scn[..., 1]], axis=-1)
     return {
@@ -431,7 +454,7 @@ def _solve_tree(
             "actions": actions,
             "R": out[..., :2].copy(),
             "susp_roll": out[..., 2:].copy(),
-            "pressures": x_scn[..., list(PRESSURES)].copy(),
+            "pressures": pressures,
         },
         "stats": {
             "n_nodes": M,

@@ -22,6 +22,7 @@ definition :func:`truckroll_env.reward.step_terms` either way.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -531,8 +532,9 @@ class TruckBatch:
 class Trajectory(dict):
     """The time histories of one episode run by :func:`rollout`: every step-info key as an array
     over the steps taken (entry k is after step k + 1), plus ``t`` (s), ``actions``, ``obs``
-    (the observations the policy saw, one per step), ``reward``, ``terminated``, ``truncated``
-    and the episode's ``episode`` (:class:`~truckroll_env.simulation.Episode`)."""
+    (the observations the policy saw, one per step), ``reward``, ``terminated``, ``truncated``,
+    ``step_time`` (s, the CPU time of each step's ``policy.predict``: the controller's inference
+    time) and the episode's ``episode`` (:class:`~truckroll_env.simulation.Episode`)."""
 
     @property
     def steps(self) -> int:
@@ -574,7 +576,9 @@ def rollout(
 
     :param env: a single env (normally from ``gymnasium.make``: its TimeLimit ends the episode).
     :param policy: anything with SB3's ``predict(obs, state, episode_start, deterministic)``; its
-        ``reset()``, if any, is called first.
+        ``reset()``, if any, is called first, and its ``prepare(obs)``, if any, with the first
+        observation before the first step (what a policy builds once per episode, such as a
+        gain-scheduled controller's design at the episode's speed: untimed).
     :param seed: the reset seed.
     :param options: the reset options.
     :param reset: reset the env first (False: continue from its current state).
@@ -588,14 +592,19 @@ def rollout(
     else:
         obs = env.unwrapped.last_observation
     base = env.unwrapped
+    if hasattr(policy, "prepare"):
+        policy.prepare(obs)
     history: dict[str, list[Any]] = {k: [] for k in (*STEP_INFO_KEYS, *STEP_INFO_VECTORS)}
-    actions, observations, rewards, times = [], [], [], []
+    actions, observations, rewards, times, step_times = [], [], [], [], []
     terminated = truncated = False
     state = None
     episode_start = np.ones(1, dtype=bool)
+    clock = time.process_time
     while not (terminated or truncated):
+        start = clock()
         action, state = policy.predict(obs, state=state, episode_start=episode_start,
                                        deterministic=True)  # fmt: skip
+        step_times.append(clock() - start)
         episode_start = np.zeros(1, dtype=bool)
         observations.append(obs)
         obs, reward, terminated, truncated, info = env.step(action)
@@ -610,7 +619,7 @@ def rollout(
     traj.update(
         t=np.asarray(times), actions=np.asarray(actions), obs=np.asarray(observations),
         reward=np.asarray(rewards), terminated=bool(terminated), truncated=bool(truncated),
-        episode=base.episode,
+        step_time=np.asarray(step_times), episode=base.episode,
     )  # fmt: skip
     return traj
 

@@ -84,6 +84,24 @@ def output_rows(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return cached
 
 
+def substep_times(dt: float, substeps: int) -> tuple[float, ...]:
+    """The sub-step instants of a control step, ``k dt / K`` for ``k = 1 .. K`` (s): the last is
+    the step's end, the others the interior instants whose pressures a step product samples
+    (:data:`OUT_SAMPLES`). A controller that must keep the relief valves shut holds its pressure
+    limit at these same instants (:mod:`agents.controllers.mpc`).
+
+    :param dt: the control period (s), > 0.
+    :param substeps: ``K``, the env's ``valve_substeps`` (>= 1).
+    :raises ValueError: on a non-positive ``dt`` or ``substeps``, naming it.
+    """
+    if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+    if not (isinstance(substeps, (int, np.integer)) and not isinstance(substeps, bool)
+            and substeps >= 1):  # fmt: skip
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+    return tuple(dt * k / substeps for k in range(1, int(substeps) + 1))
+
+
 def _fused(
     config: EnvConfig,
     model: Any,
@@ -96,11 +114,10 @@ def _fused(
     step's interior sub-step instants (:data:`OUT_SAMPLES`), all with the relief valves shut."""
     G = action_expansion(config)  # currents = G a
     c = offset
-    K = config.valve_substeps
     blocks = []
     inputs = np.column_stack([model.B1, model.B2] if offset is None else [model.B1, model.B2, c])
-    for k in range(1, K + 1):  # the state after k dt / K; the last is the step's end
-        Ad, Bd = zoh(model.A, inputs, dt * k / K)
+    for t in substep_times(dt, config.valve_substeps):  # the state after k dt / K; the last is the step's end
+        Ad, Bd = zoh(model.A, inputs, t)
         H = np.zeros((N_STATES, Z_ACTION + config.n_actions))  # x(t_k) = H z
         H[:, :N_STATES] = Ad
         H[:, Z_DELTA_NOW] = Bd[:, 0]
@@ -349,4 +366,5 @@ def observation(xp: Any, z: Any, out: Any, extra: Any, noise: Any, inv_scales: A
 
 
 __all__ = ["N_OUT", "N_STATES", "OUT_NAMES", "StepTables", "Z_LAYOUT", "action_expansion",
-           "contact_modes", "finish_step", "needs_valves", "output_map", "step_matrix"]  # fmt: skip
+           "contact_modes", "finish_step", "needs_valves", "output_map", "step_matrix",
+           "substep_times"]  # fmt: skip

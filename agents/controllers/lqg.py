@@ -240,6 +240,12 @@ class LQGFeedforwardPolicy(BasePolicy):
         """The cached design at the grid point nearest ``speed`` (m/s)."""
         return self._designs.at(speed)
 
+    def prepare(self, observation: np.ndarray) -> None:
+        """The design at the episode's first measured speed, built before its first step (the
+        running mean of the measured speed may still reach another grid point later)."""
+        obs = np.asarray(observation, dtype=float).reshape(-1)
+        self.design(float(obs[SENSOR_SPEED_INDEX] * self.scales[SENSOR_SPEED_INDEX]))
+
     # ---- memory ------------------------------------------------------------------------------
 
     def reset(self) -> None:

@@ -364,6 +364,11 @@ class LQRPolicy(BasePolicy):
         """The cached design at the grid point nearest ``speed`` (m/s)."""
         return self._designs.at(speed)
 
+    def prepare(self, observation: np.ndarray) -> None:
+        """The design at the episode's speed, built before its first step."""
+        obs = np.asarray(observation, dtype=float).reshape(-1)
+        self.design(float(obs[SPEED_OBS_INDEX] * self.scales[SPEED_OBS_INDEX]))
+
     def _design_states(self, observations: np.ndarray) -> np.ndarray:
         """Scaled design states ``z`` (n, 10) from scaled observations (n, 17)."""
         # the 10 antisymmetric states share the 14 states' scales, so the projection commutes

@@ -286,6 +286,11 @@ class LQRPreviewPolicy(BasePolicy):
         """The cached design at the grid point nearest ``speed`` (m/s)."""
         return self._designs.at(speed)
 
+    def prepare(self, observation: np.ndarray) -> None:
+        """The design at the episode's speed, built before its first step."""
+        obs = np.asarray(observation, dtype=float).reshape(-1)
+        self.design(float(obs[SPEED_OBS_INDEX] * self.scales[SPEED_OBS_INDEX]))
+
     def predict(
         self,
         observation: np.ndarray,

@@ -37,6 +37,14 @@ class BasePolicy(ABC):
     def reset(self) -> None:  # noqa: B027 (optional hook)
         """Forget any episode memory (called by the evaluation at each episode start)."""
 
+    def prepare(self, observation: np.ndarray) -> None:  # noqa: B027 (optional hook)
+        """Build what the episode needs once, before its first step (untimed by the evaluation:
+        :func:`truckroll_env.core.rollout`): a gain-scheduled controller's design at the
+        episode's speed, a network's first call. Changes no episode memory.
+
+        :param observation: the episode's first observation ``(obs_dim,)``.
+        """
+
     def predict(
         self,
         observation: np.ndarray,

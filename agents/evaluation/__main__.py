@@ -11,7 +11,13 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from agents.evaluation.evaluate import BASELINES, evaluate_paths, progress_wanted
+from agents.evaluation.evaluate import (
+    BASELINES,
+    check_jobs,
+    default_jobs,
+    evaluate_paths,
+    progress_wanted,
+)
 from agents.evaluation.seeds import BOOTSTRAP_SEED, N_RESAMPLES
 from agents.evaluation.suite import suite
 from agents.evaluation.tracks import evaluate_tracks, scenario_cases, tracks_table
@@ -54,10 +60,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="instead of the suite: every policy on the scenario set of the "
                              "bounds in BOUNDS_JSON (what `python -m agents.bounds preview --out "
                              "DIR` writes), per track, with its ratio to the track's bound")  # fmt: skip
+    parser.add_argument("-j", "--jobs", type=int, default=None, metavar="N",
+                        help="worker processes for the episodes (default: every core, here "
+                             f"{default_jobs()}); the results are the serial run's")  # fmt: skip
     parser.add_argument("--no-progress", dest="progress", action="store_const", const=False,
                         default=None, help="no progress bar on stderr (default: one when stderr "
                                            "is a terminal)")  # fmt: skip
     args = parser.parse_args(argv)
+    try:
+        check_jobs(args.jobs)
+    except ValueError as exc:
+        parser.error(str(exc).replace("jobs", "-j/--jobs", 1))
     if args.tracks is not None:
         try:
             bounds = json.loads(args.tracks.read_text())
@@ -65,7 +78,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise ValueError(f"{args.tracks}: the per-track table needs a mirrored set")
             cases = scenario_cases(int(bounds["scenarios"]), int(bounds["seed"]),
                                    float(bounds["speed_kmh"]))  # fmt: skip
-            rows = evaluate_tracks(args.checkpoints, cases, bounds, trusted=args.trust_checkpoint)
+            rows = evaluate_tracks(args.checkpoints, cases, bounds, trusted=args.trust_checkpoint,
+                                   jobs=args.jobs)  # fmt: skip
         except (OSError, KeyError, json.JSONDecodeError) as exc:
             print(f"error: cannot read the bounds {args.tracks}: {exc}", file=sys.stderr)
             return 2
@@ -90,6 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"), device=args.device,
             trusted=args.trust_checkpoint, progress=progress_wanted(args.progress, sys.stderr),
             n_resamples=args.resamples, bootstrap_seed=args.bootstrap_seed, model=args.model,
+            jobs=args.jobs,
         )  # fmt: skip
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)

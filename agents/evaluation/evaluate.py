@@ -16,6 +16,15 @@ clairvoyant bounds (:mod:`agents.bounds`):
   episodes``, can go below both). Its peak only: its pressure resets are not a physical current
   sequence.
 
+Inference time: the CPU time of each step's ``policy.predict`` (:func:`truckroll_env.core.rollout`;
+what a policy builds once per episode, such as a gain-scheduled design at the episode's speed,
+is built before the first step, untimed), its mean and worst over the episodes, beside the control
+period ``dt``; the MPCs' steps that applied their fallback (an unconverged solve) are counted.
+The bounds and the passive truck are not controllers: no time.
+
+Episodes run in ``jobs`` worker processes (``-j``; forked, so every policy object is the parent's):
+the results are those of the serial run, to the last digit (tested), but the step times.
+
 Energy is the hydraulic supply energy ``sum_j integral P_s |Q_L,j| dt`` (J), what a constant-
 pressure supply delivers to the four valves; the r.m.s. current is taken over the fixed episode
 length (an episode that ends early counts zero current after its end), so that both compare
@@ -30,7 +39,11 @@ seeds (:mod:`agents.evaluation.seeds`): mean and IQM with bootstrap intervals, `
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
+import math
+import multiprocessing
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -100,6 +113,11 @@ class EpisodeResult:
     steps: int
     #: what a policy does before the steering starts: peak |phi| (deg) up to the onset
     lean_before_onset_deg: float = float("nan")
+    #: the policy's inference time: mean and worst CPU time of a step's predict (ms)
+    mean_step_ms: float = float("nan")
+    max_step_ms: float = float("nan")
+    #: steps that applied the policy's fallback (an MPC's unconverged solve); NaN: it has none
+    fallbacks: float = float("nan")
     history: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
 
@@ -113,6 +131,8 @@ def run_episode(env: gym.Env, policy: BasePolicy, case: Case) -> EpisodeResult:
     horizon = max(_horizon(env), steps)
     before = traj["t"] <= traj["episode"].manoeuvre.onset
     lean = float(np.abs(traj["phi"][before]).max()) / DEG if before.any() else 0.0
+    step_ms = 1e3 * np.asarray(traj["step_time"])
+    fallbacks = getattr(policy, "episode_fallbacks", None)
     return EpisodeResult(
         policy=getattr(policy, "name", type(policy).__name__),
         case=case.name,
@@ -127,6 +147,9 @@ def run_episode(env: gym.Env, policy: BasePolicy, case: Case) -> EpisodeResult:
         episode_return=float(traj["reward"].sum()),
         steps=steps,
         lean_before_onset_deg=lean,
+        mean_step_ms=float(step_ms.mean()) if steps else float("nan"),
+        max_step_ms=float(step_ms.max()) if steps else float("nan"),
+        fallbacks=float(fallbacks) if fallbacks is not None else float("nan"),
         history={"t": traj["t"], "delta_f": traj["delta_f"], "R_f": traj["R_f"],
                  "R_r": traj["R_r"], "phi": traj["phi"], "currents": currents},
     )  # fmt: skip
@@ -189,7 +212,9 @@ def run_bound(env: gym.Env, case: Case, relax_relief: bool = False) -> EpisodeRe
     if not relax_relief:
         policy = ReplayPolicy(result, observation_dim=env.observation_space.shape[0],
                               action_mode=core.config.action_mode)  # fmt: skip
-        return run_episode(env, policy, case)
+        # a replay of an offline, clairvoyant solution: no controller's inference time
+        return dataclasses.replace(run_episode(env, policy, case), mean_step_ms=float("nan"),
+                                   max_step_ms=float("nan"))  # fmt: skip
     nan = float("nan")
     return EpisodeResult(
         policy="bound_relaxed", case=case.name, peak_R=result.peak, rollover=result.peak >= 1.0,
@@ -201,11 +226,83 @@ def run_bound(env: gym.Env, case: Case, relax_relief: bool = False) -> EpisodeRe
     )  # fmt: skip
 
 
+def default_jobs() -> int:
+    """The cores this process may run on: the default number of evaluation workers."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # no sched_getaffinity (not Linux)
+        return max(1, os.cpu_count() or 1)
+
+
+def check_jobs(jobs: Any) -> int:
+    """``jobs`` as a worker count: ``None`` is every core (:func:`default_jobs`).
+
+    :raises ValueError: unless ``None`` or an integer >= 1, naming ``jobs``.
+    """
+    if jobs is None:
+        return default_jobs()
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
+        raise ValueError(f"jobs must be an integer >= 1 (worker processes), got {jobs!r}")
+    return int(jobs)
+
+
+#: relative cost of an episode per baseline, to start the slow ones first in the workers
+_EPISODE_COST = {"mpc": 8.0, "mpc_preview": 8.0, "bound": 4.0, "bound_relaxed": 4.0}
+
+
+def _entry_env(entry: BasePolicy | str, env_kwargs: dict[str, Any]) -> tuple[gym.Env, Any]:
+    """The env an entry runs in and its policy (``None``: passive or a bound)."""
+    if isinstance(entry, str):
+        kwargs = dict(env_kwargs)
+        if entry in PREVIEW_BASELINES and not kwargs.get("steering_preview"):
+            kwargs["steering_preview"] = PREVIEW_SECONDS
+        if entry == "lqg_ff":  # it estimates the state from the noisy sensors
+            kwargs["observation"] = "sensors"
+        env = gym.make("TruckRoll-v0", **kwargs)
+        policy = None
+        if entry not in ("passive", "bound", "bound_relaxed"):
+            policy = make_baseline(entry, env.unwrapped)
+            policy.name = entry
+        return env, policy
+    return gym.make("TruckRoll-v0", **getattr(entry, "env_kwargs", env_kwargs)), entry
+
+
+def _run_one(entry: BasePolicy | str, env: gym.Env, policy: Any, case: Case) -> EpisodeResult:
+    if entry == "passive":
+        return run_passive(env, case)
+    if entry in ("bound", "bound_relaxed"):
+        return run_bound(env, case, relax_relief=entry == "bound_relaxed")
+    assert policy is not None
+    return run_episode(env, policy, case)
+
+
+#: a worker's work (inherited through fork) and its envs and policies, built on first use
+_WORK: dict[str, Any] = {}
+
+
+def _init_worker(policies: Sequence[BasePolicy | str], cases: Sequence[Case],
+                 env_kwargs: dict[str, Any]) -> None:  # fmt: skip
+    _WORK.clear()
+    _WORK.update(policies=policies, cases=cases, env_kwargs=env_kwargs, built={})
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def _run_task(task: tuple[int, int]) -> tuple[int, int, EpisodeResult]:
+    i, j = task
+    built = _WORK["built"]
+    entry = _WORK["policies"][i]
+    if i not in built:
+        built[i] = _entry_env(entry, _WORK["env_kwargs"])
+    env, policy = built[i]
+    return i, j, _run_one(entry, env, policy, _WORK["cases"][j])
+
+
 def evaluate(
     policies: Sequence[BasePolicy | str],
     cases: Sequence[Case],
     env_kwargs: dict[str, Any] | None = None,
     progress: bool = False,
+    jobs: int | None = 1,
 ) -> list[EpisodeResult]:
     """Run every policy (objects, or baseline names of :data:`BASELINES`) on every case.
 
@@ -216,48 +313,47 @@ def evaluate(
 
     :param progress: draw a bar over the policies x cases episodes on stderr (stdout, which
         carries the table, is untouched).
+    :param jobs: worker processes for the episodes (``None``: every core; 1: this process). The
+        workers are forked (each starts with this process's policy objects, so a checkpoint is
+        not loaded again); where ``fork`` is not available the episodes run here. The results are
+        those of the serial run in its order, to the last digit, but the step times.
+    :raises ValueError: an unknown baseline, two policies of one name, or a bad ``jobs``.
     """
     env_kwargs = dict(env_kwargs or {})
-    results: list[EpisodeResult] = []
+    n_jobs = check_jobs(jobs)
     names = [entry if isinstance(entry, str) else getattr(entry, "name", "policy")
              for entry in policies]  # fmt: skip
     if len(set(names)) != len(names):
         raise ValueError(f"two policies share a name (their rows would merge): {names}")
-    bar = tqdm(total=len(policies) * len(cases), desc="evaluation", unit="episode",
-               file=sys.stderr, disable=not progress, leave=False, dynamic_ncols=True)  # fmt: skip
+    for entry in policies:
+        if isinstance(entry, str) and entry not in BASELINES:
+            raise ValueError(f"unknown baseline {entry!r}; valid: {', '.join(BASELINES)}")
+    tasks = [(i, j) for i in range(len(policies)) for j in range(len(cases))]
+    n_jobs = min(n_jobs, len(tasks))
+    if "fork" not in multiprocessing.get_all_start_methods():
+        n_jobs = 1
+    bar = tqdm(total=len(tasks), desc="evaluation", unit="episode", file=sys.stderr,
+               disable=not progress, leave=False, dynamic_ncols=True)  # fmt: skip
+    found: dict[tuple[int, int], EpisodeResult] = {}
     with bar:
-        for name, entry in zip(names, policies, strict=True):
-            bar.set_postfix_str(name, refresh=False)
-            if isinstance(entry, str):
-                if entry not in BASELINES:
-                    raise ValueError(f"unknown baseline {entry!r}; valid: {', '.join(BASELINES)}")
-                kwargs = dict(env_kwargs)
-                if entry in PREVIEW_BASELINES and not kwargs.get("steering_preview"):
-                    kwargs["steering_preview"] = PREVIEW_SECONDS
-                if entry == "lqg_ff":  # it estimates the state from the noisy sensors
-                    kwargs["observation"] = "sensors"
-                env = gym.make("TruckRoll-v0", **kwargs)
-                policy = None
-                if entry not in ("passive", "bound", "bound_relaxed"):
-                    policy = make_baseline(entry, env.unwrapped)
-                    policy.name = entry
-                for case in cases:
-                    if entry == "passive":
-                        results.append(run_passive(env, case))
-                    elif entry in ("bound", "bound_relaxed"):
-                        relax = entry == "bound_relaxed"
-                        results.append(run_bound(env, case, relax_relief=relax))
-                    else:
-                        assert policy is not None
-                        results.append(run_episode(env, policy, case))
+        if n_jobs <= 1:
+            for i, entry in enumerate(policies):
+                bar.set_postfix_str(names[i], refresh=False)
+                env, policy = _entry_env(entry, env_kwargs)
+                for j, case in enumerate(cases):
+                    found[i, j] = _run_one(entry, env, policy, case)
                     bar.update()
-            else:
-                kwargs = getattr(entry, "env_kwargs", env_kwargs)
-                env = gym.make("TruckRoll-v0", **kwargs)
-                for case in cases:
-                    results.append(run_episode(env, entry, case))
+        else:
+            # the slow episodes first, so that no worker is left with a long one at the end
+            order = sorted(tasks, key=lambda t: -_EPISODE_COST.get(names[t[0]], 1.0))
+            context = multiprocessing.get_context("fork")
+            with context.Pool(n_jobs, initializer=_init_worker,
+                              initargs=(list(policies), list(cases), env_kwargs)) as pool:  # fmt: skip
+                for i, j, result in pool.imap_unordered(_run_task, order, chunksize=1):
+                    found[i, j] = result
+                    bar.set_postfix_str(names[i], refresh=False)
                     bar.update()
-    return results
+    return [found[t] for t in tasks]
 
 
 def summarise(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
@@ -283,8 +379,21 @@ def summarise(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
             "supply_energy_kJ": float(np.mean([r.hydraulic_energy_J for r in rs])) / 1e3,
             "mean_return": float(np.mean([r.episode_return for r in rs])),
             "peak_R_vs_bound": float(peaks.mean() / bound_mean) if bound else float("nan"),
+            **_step_times(rs),
         })  # fmt: skip
     return rows
+
+
+def _step_times(rs: Sequence[EpisodeResult]) -> dict[str, float]:
+    """A policy's inference time over its episodes: mean (over all steps) and worst step (ms),
+    and its fallbacks (NaN for a policy without one, or without a time)."""
+    timed = [r for r in rs if math.isfinite(r.mean_step_ms)]
+    steps = sum(r.steps for r in timed)
+    mean = sum(r.mean_step_ms * r.steps for r in timed) / steps if steps else float("nan")
+    worst = max((r.max_step_ms for r in timed), default=float("nan"))
+    counted = [r.fallbacks for r in rs if math.isfinite(r.fallbacks)]
+    fallbacks = float(sum(counted)) if counted and len(counted) == len(rs) else float("nan")
+    return {"step_ms_mean": float(mean), "step_ms_worst": float(worst), "fallbacks": fallbacks}
 
 
 _COLUMNS = [
@@ -300,6 +409,9 @@ _COLUMNS = [
     ("supply_energy_kJ", "supply energy (kJ)", "{:.1f}"),
     ("mean_return", "mean return", "{:.1f}"),
     ("peak_R_vs_bound", "peak / bound", "{:.2f}"),
+    ("step_ms_mean", "step ms mean", "{:.3f}"),
+    ("step_ms_worst", "step ms worst", "{:.2f}"),
+    ("fallbacks", "fallbacks", "{:.0f}"),
 ]
 
 
@@ -398,6 +510,7 @@ def evaluate_paths(
     n_resamples: int = N_RESAMPLES,
     bootstrap_seed: int = BOOTSTRAP_SEED,
     model: str = "best",
+    jobs: int | None = None,
 ) -> list[dict[str, Any]]:
     """Load checkpoints, evaluate them with the baselines, print and write the results, then
     the checkpoints grouped by configuration over their seeds (:mod:`agents.evaluation.seeds`).
@@ -411,8 +524,10 @@ def evaluate_paths(
         that cannot be rebuilt): only for files from a trusted source, since a pickle can run code.
     :param n_resamples: the bootstrap resamples of the seeds' intervals.
     :param bootstrap_seed: the seed of those resamples.
+    :param jobs: worker processes for the episodes (``None``: every core; :func:`evaluate`).
     """
     check_resamples(n_resamples)
+    check_jobs(jobs)
     selected = suite(list(cases) if cases else None)
     names = [c.name for c in selected]
     not_run = [c for c in plot_cases if c not in names]
@@ -422,10 +537,13 @@ def evaluate_paths(
     checkpoints = [CheckpointPolicy(p, device=device, env_kwargs=env_kwargs, trusted=trusted,
                                     model=model) for p in paths]  # fmt: skip
     policies: list[BasePolicy | str] = [*checkpoints, *baselines]
-    results = evaluate(policies, selected, env_kwargs, progress=progress)
+    results = evaluate(policies, selected, env_kwargs, progress=progress, jobs=jobs)
     rows = summarise(results)
     print(f"evaluation suite: {len(selected)} cases ({', '.join(names)})")
     print(markdown_table(rows))
+    dt = gym.make("TruckRoll-v0", **dict(env_kwargs or {})).unwrapped.config.dt
+    print(f"step ms: CPU time of a step's predict, mean and worst, against the control period of "
+          f"{1e3 * dt:g} ms; fallbacks: steps an MPC's solve did not converge in its bound")
     if out is not None:
         write_outputs(results, rows, Path(out), plot_cases)
         print(f"wrote {out}/summary.csv, episodes.csv, evaluation.json")

@@ -58,6 +58,7 @@ def evaluate_tracks(
     bounds: dict[str, Any],
     trusted: bool = False,
     baselines: dict[str, tuple[str, ...]] | None = None,
+    jobs: int | None = None,
 ) -> list[dict[str, Any]]:
     """Every policy on the scenario set, per track, against that track's bound.
 
@@ -65,6 +66,8 @@ def evaluate_tracks(
     :param cases: the scenario set (:func:`scenario_cases`).
     :param bounds: what ``python -m agents.bounds preview --out DIR`` wrote (its JSON).
     :param baselines: per track the baselines to run (default: those of :data:`TRACK_BOUNDS`).
+    :param jobs: worker processes for the episodes (``None``: every core;
+        :func:`agents.evaluation.evaluate.evaluate`).
     :return: one row per track and policy: mean peak, ratios to the track's bound (relaxed
         relief: the valid floor; relief shut beside it) and to the clairvoyant one.
     """
@@ -85,7 +88,7 @@ def evaluate_tracks(
                    if bool(c.env_kwargs.get("steering_preview")) == bool(preview)
                    and c.env_kwargs.get("observation", "state")
                    == kwargs.get("observation", "state")]  # fmt: skip
-        results = evaluate([*learned, *names], cases, kwargs)
+        results = evaluate([*learned, *names], cases, kwargs, jobs=jobs)
         groups = seed_statistics([run_info(c) for c in learned], results) if len(learned) > 1 else []
         for g in groups:  # a configuration's seeds, pooled: mean [95 % CI] over seeds
             if g.n_seeds < 2:

@@ -283,6 +283,15 @@ class CheckpointPolicy(BasePolicy):
         if self.base is not None:
             self.base.reset()
 
+    def prepare(self, observation: np.ndarray) -> None:
+        """The network's first call (torch builds its kernels lazily) and the base's design, before
+        the episode's first step; changes no episode memory."""
+        obs = np.asarray(observation, dtype=np.float32).reshape(1, -1)
+        self.model.predict(self.stats.normalize_obs(obs) if self.stats is not None else obs,
+                           deterministic=True)  # fmt: skip
+        if self.base is not None:
+            self.base.prepare(observation)
+
     def act(self, observations: np.ndarray) -> np.ndarray:
         obs = observations.astype(np.float32)
         model_obs = self.stats.normalize_obs(obs) if self.stats is not None else obs

@@ -366,7 +366,8 @@ def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
         # every baseline but the MPCs (minutes of QPs): `python -m agents.evaluation RUN` adds them
         evaluate_paths([str(run.path)], out=run.evaluation, plot_cases=["dlc_80"],
                        baselines=QUICK_BASELINES, env_kwargs=plant_kwargs(env_kwargs),
-                       progress=progress_wanted(spec.progress, sys.stderr))  # fmt: skip
+                       progress=progress_wanted(spec.progress, sys.stderr),
+                       jobs=None)  # every core  # fmt: skip
     return run.path
 
 

@@ -99,18 +99,22 @@ def test_estimate_converges_without_noise(manoeuvre: str) -> None:
 
 
 def test_with_noise_beats_zero_and_stays_near_lqr_ff() -> None:
-    """Nominal 85 km/h DLC, sensor_noise 0.01, noise seeds 0-2: peak |R| 0.722, 0.708, 0.711
-    against closed valves' 0.900 and LQR-FF's 0.715 on the noise-free full state."""
+    """Nominal 85 km/h DLC, sensor_noise 0.01, noise seeds 0-2: peak |R| 0.7145, 0.7069, 0.7085
+    against closed valves' 0.900 and LQR-FF's 0.7596 on the noise-free full state (measured with
+    the relief valves acting within the step; with the clip at the step's end they were 0.722,
+    0.708, 0.711 against 0.715). LQR-FF now ends 0.05 above the noisy LQG: it pushes the
+    pressures to the relief setting in 92 steps, the LQG, whose estimate lags, in 53-55, and a
+    pressure held at the setting no longer pushes harder within the step."""
     env = sensors_env(0.01)
     peaks = [rollout(env, LQGFeedforwardPolicy(env), seed, DLC_85)["peak_load_transfer"]
              for seed in (0, 1, 2)]  # fmt: skip
     zero = rollout(env, ZeroCurrentPolicy(env), 0, DLC_85)["peak_load_transfer"]
     state_env = gym.make("TruckRoll-v0")
     lqr_ff = rollout(state_env, LQRFeedforwardPolicy(state_env), 0, DLC_85)["peak_load_transfer"]
-    np.testing.assert_allclose(peaks, [0.7224, 0.7083, 0.7113], atol=2e-3)
-    assert zero == pytest.approx(0.9, abs=1e-6) and lqr_ff == pytest.approx(0.7147, abs=1e-3)
+    np.testing.assert_allclose(peaks, [0.7145, 0.7069, 0.7085], atol=2e-3)
+    assert zero == pytest.approx(0.9, abs=1e-6) and lqr_ff == pytest.approx(0.7596, abs=1e-3)
     assert max(peaks) < zero - 0.15
-    assert abs(np.mean(peaks) - lqr_ff) < 0.015
+    assert 0.0 < lqr_ff - np.mean(peaks) < 0.06
 
 
 def test_batch_keeps_one_estimate_per_row_and_reset_zeroes_it() -> None:

@@ -112,12 +112,14 @@ def test_preview_is_read_as_mpc_preview_reads_it(env: gym.Env) -> None:
 
 
 def test_beats_lqr_ff_on_the_preview_track() -> None:
-    """Measured: dlc_80 0.6967 against LQR-FF's 0.6977, sine_dwell_80 0.7042 against 0.7590
-    (the evaluation gives lqr_preview its 1 s preview by itself)."""
+    """Measured: dlc_80 0.7240 against LQR-FF's 0.7362, sine_dwell_80 0.7389 against 0.7713
+    (the evaluation gives lqr_preview its 1 s preview by itself), with the relief valves acting
+    within the step (with the clip at the step's end: 0.6967 against 0.6977, 0.7042 against
+    0.7590)."""
     cases = suite(["dlc_80", "sine_dwell_80"])
     peaks = {(r.policy, r.case): r.peak_R for r in evaluate(["lqr_ff", "lqr_preview"], cases)}
-    expected = {("lqr_ff", "dlc_80"): 0.6977, ("lqr_preview", "dlc_80"): 0.6967,
-                ("lqr_ff", "sine_dwell_80"): 0.7590, ("lqr_preview", "sine_dwell_80"): 0.7042}  # fmt: skip
+    expected = {("lqr_ff", "dlc_80"): 0.7362, ("lqr_preview", "dlc_80"): 0.7240,
+                ("lqr_ff", "sine_dwell_80"): 0.7713, ("lqr_preview", "sine_dwell_80"): 0.7389}  # fmt: skip
     for key, value in expected.items():
         assert peaks[key] == pytest.approx(value, abs=1e-4), key
     for case in ("dlc_80", "sine_dwell_80"):

@@ -19,6 +19,7 @@ from agents.controllers.lqr import (
 from agents.controllers.mpc import MPCPolicy, make_mpc
 from tests.conftest import nominal
 from truckroll_env import simulation as sim
+from truckroll_env.model import AXLE_STATE_NAMES, STATE_NAMES, TruckModel
 
 DLC_85 = nominal({"manoeuvre": "dlc", "speed_kmh": 85.0, "amplitude_deg": 2.2})
 #: polishing solves the KKT system of the found active set exactly: the laws hold to round-off
@@ -127,28 +128,33 @@ def test_predicted_trajectory_holds_current_and_relief_limits(env) -> None:
     assert binding > 0  # the relief constraint is active on some predictions: the test sees it bind
 
 
-def _travel_violations(env: gym.Env, policy, steps: int) -> int:
+def _limit_steps(env: gym.Env, policy, steps: int) -> tuple[int, int]:
+    """Stop-contact steps and relief steps of ``policy`` on the 85 km/h lane change."""
     obs, _ = env.reset(seed=7, options=DLC_85)
     policy.reset()
-    violations = 0
+    violations = relief = 0
     for _ in range(steps):
         obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
         violations += int(info["travel_violation"])
+        relief += int(info["relief_active"])
         assert not (terminated or truncated)
-    return violations
+    return violations, relief
 
 
 def test_no_travel_violation_on_a_lane_change(env) -> None:
     """The DLC of 85 km/h, 2.2 deg: the LQR-FF with the sweep's best weights that ignore the limit
-    crosses it; ``mpc`` with the same weights and oscillator, holding it, never does."""
+    crosses it (measured: 10 steps on the stops, 90 with a relief valve open, since the valves act
+    within the step; more than 20 stop steps when the env clipped the pressure at the step's end);
+    ``mpc`` with the same weights and oscillator, holding both limits, touches neither."""
     aggressive = {"multipliers": LQRMultipliers(1.0, 1.0, 1.0),
                   "oscillator": SteeringOscillator(0.4, 0.1)}  # fmt: skip
     steps = 250  # the manoeuvre is over by 5 s
-    assert _travel_violations(env, LQRFeedforwardPolicy(env, **aggressive), steps) > 20
+    assert _limit_steps(env, LQRFeedforwardPolicy(env, **aggressive), steps) == (10, 90)
     mpc = make_mpc(env, preview=False, horizon_s=1.0, **aggressive)
-    assert _travel_violations(env, mpc, steps) == 0
+    assert _limit_steps(env, mpc, steps) == (0, 0)
     stats = mpc.solve_time_stats()
     assert stats["steps"] == steps and stats["max_ms"] >= stats["median_ms"] > 0
+    assert stats["fallbacks"] == 0 and mpc.statuses == {"solved": steps}
 
 
 def test_inactive_constraints_change_nothing(env) -> None:
@@ -180,6 +186,10 @@ def test_inactive_constraints_change_nothing(env) -> None:
         ({"oscillator": 0.6}, "oscillator"),
         ({"weights": {}}, "weights"),
         ({"constraints": 1}, "constraints"),
+        ({"interior": "yes"}, "interior"),
+        ({"relief_penalty": 0.0}, "relief_penalty"),
+        ({"solver": "cvxopt"}, "solver"),
+        ({"solver_settings": 5}, "solver_settings"),
         ({"steering_model": "preview"}, "steering_preview"),
     ],
 )
@@ -213,3 +223,130 @@ def test_episodes_do_not_depend_on_the_previous_one(env) -> None:
     first = actions(gentle)
     actions(DLC_85)  # another episode on the same QP (same speed)
     np.testing.assert_array_equal(actions(gentle), first)
+
+
+def test_relief_limit_holds_at_the_envs_interior_instants(env) -> None:
+    """The interior rows are the env's sub-step instants (``truckroll_env.dynamics``), and the
+    MPC's predicted pressure there is the env's own step product's sample, to round-off."""
+    from truckroll_env.dynamics import (
+        OUT_SAMPLES,
+        Z_ACTION,
+        Z_DELTA_NOW,
+        step_matrix,
+        substep_times,
+    )
+    from truckroll_env.model import AXLE_MAP, PRESSURE_INDEX
+
+    mpc = MPCPolicy(env)
+    config = env.unwrapped.config
+    env.reset(seed=7, options=DLC_85)
+    plant = env.unwrapped.episode.plant
+    prob = mpc.problem(plant.model.speed)
+    assert prob.interior == substep_times(config.dt, config.valve_substeps)[:-1]
+    assert len(prob.interior) == 3 and prob.rows.names.count("relief interior") == 3 * 2 * mpc.horizon
+    # over a whole step the scaled transition is the design's (one discretisation, two uses)
+    from agents.controllers.mpc import scaled_transition
+
+    model = TruckModel(plant.model.speed, vehicle=config.vehicle, actuator=config.actuator,
+                       variant=config.variant).antisymmetric()  # fmt: skip
+    A, B, e = scaled_transition(model, config, config.dt)
+    np.testing.assert_array_equal(A, prob.A)
+    np.testing.assert_array_equal(B, prob.B)
+    np.testing.assert_array_equal(e, prob.e)
+    # a state, move and steering: the env's sampled pressures against the MPC's prediction
+    rng = np.random.default_rng(0)
+    scales10 = np.array([sim.state_scales(config)[n] for n in AXLE_STATE_NAMES])
+    z0 = rng.normal(size=10) * 0.3
+    u, w = np.array([0.7, -0.4]), 0.5
+    row = np.zeros(Z_ACTION + config.n_actions)
+    row[: len(STATE_NAMES)] = AXLE_MAP.lift(z0 * scales10)
+    row[Z_DELTA_NOW] = w * sim.SCALE_STEERING
+    row[Z_ACTION:] = AXLE_MAP.expand(u)
+    out = row @ step_matrix(plant, config)
+    for k in range(len(prob.interior)):
+        p14 = np.zeros(len(STATE_NAMES))
+        p14[PRESSURE_INDEX] = out[OUT_SAMPLES + 4 * k : OUT_SAMPLES + 4 * (k + 1)]
+        env_dp = (AXLE_MAP.projection @ p14 / scales10)[[6, 8]]
+        mpc_dp = (prob.A_sub[k] @ z0 + prob.B_sub[k] @ u + prob.e_sub[k] * w)[[6, 8]]
+        np.testing.assert_allclose(mpc_dp, env_dp, rtol=0, atol=1e-10)
+        assert np.abs(env_dp).max() > 1e-3
+
+
+def _mpc_observations(env: gym.Env, steps: int) -> np.ndarray:
+    """Observations of the default MPC's own episode on the 85 km/h lane change."""
+    mpc = make_mpc(env)
+    obs, _ = env.reset(seed=7, options=DLC_85)
+    out = []
+    for _ in range(steps):
+        out.append(obs.astype(np.float64))
+        obs, *_ = env.step(mpc.predict(obs)[0])
+    return np.array(out)
+
+
+def test_relief_penalty_is_exact(env) -> None:
+    """Where the relief limit can be held the soft rows hold it exactly: a hundred times the
+    penalty gives the same move, on steps where the predicted pressure sits on the limit."""
+    observations = _mpc_observations(env, 200)[60:200:4]
+    base, stiff = MPCPolicy(env), MPCPolicy(env, relief_penalty=1e6)
+    binding = 0
+    for obs in observations:
+        a, b = base.solve(obs), stiff.solve(obs)
+        assert not a.fallback and not b.fallback
+        np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-7)
+        binding += int(np.abs(a.z[1:, [6, 8]]).max() > 1 - base.relief_margin - 1e-6)
+    assert binding >= 3
+
+
+def test_an_unconverged_solve_applies_the_shifted_plan(env) -> None:
+    """A solve bounded at 2 iterations: every step that does not converge applies the last plan
+    one step on (or, with no plan, LQR-FF's move clipped), counted per episode and in the
+    evaluation's results; the solver's unconverged iterate is never applied."""
+    from agents.evaluation.evaluate import run_episode
+    from agents.evaluation.suite import Case
+
+    mpc = MPCPolicy(env, solver_settings={"iter_limit": 2})
+    obs, _ = env.reset(seed=7, options=DLC_85)
+    mpc.reset()
+    mpc.prepare(obs)
+    previous = None
+    for _ in range(150):
+        pred = mpc.solve(obs)
+        if pred.fallback:
+            assert pred.status == "fallback: maximum iterations reached"
+            if previous is None:
+                lqr = LQRFeedforwardPolicy(env).act(obs[None])[0]
+                np.testing.assert_array_equal(np.tile(pred.u[0], 2) * [-1, 1, -1, 1], lqr)
+            else:
+                np.testing.assert_array_equal(pred.u, np.vstack([previous.u[1:], previous.u[-1:]]))
+        previous = pred
+        obs, *_ = env.step(np.repeat(pred.u[0], 2) * [-1, 1, -1, 1])
+    fallbacks = sum(n for s, n in mpc.statuses.items() if s.startswith("fallback"))
+    assert fallbacks > 10 and mpc.episode_fallbacks == mpc.fallbacks == fallbacks
+    assert mpc.statuses.get("solved", 0) > 0
+    mpc.reset()
+    assert mpc.episode_fallbacks == 0 and mpc.fallbacks == fallbacks
+    result = run_episode(env, mpc, Case("dlc_85", 7, extra_options=tuple(DLC_85.items())))
+    assert result.fallbacks == mpc.episode_fallbacks > 0
+    assert result.max_step_ms >= result.mean_step_ms > 0
+
+
+def test_osqp_solves_the_same_rows(env) -> None:
+    """The sparse QP on OSQP and the condensed QP on DAQP: one problem, two solvers. OSQP runs to
+    a tolerance of 1e-5 with polishing (at its default 1e-4 and 4000 iterations it does not always
+    converge, and its polished answer measured up to 0.25 % above the optimum in cost); the optimum
+    is flat, so the costs are compared: the active-set solution is never worse, and OSQP's within
+    1 %."""
+    observations = _mpc_observations(env, 90)[[70, 85]]
+    daqp_mpc = MPCPolicy(env)
+    osqp_mpc = MPCPolicy(env, solver="osqp", solver_settings={
+        "eps_abs": 1e-5, "eps_rel": 1e-5, "polishing": True, "polish_refine_iter": 20,
+        "max_iter": 50_000})  # fmt: skip
+    prob = osqp_mpc.problem(observations[0][16] * osqp_mpc.scales[16])
+    assert prob.n_constraints > prob.rows.n_rows  # the dynamics, the slacks' rows
+    for obs in observations:
+        a, b = daqp_mpc.solve(obs), osqp_mpc.solve(obs)
+        assert a.status == "solved" and b.status == "solved"
+        _, _, _, p = daqp_mpc._parameters(obs)
+        peak = daqp_mpc._peak_so_far[0]
+        cost_a, cost_b = prob.objective(a.u, p, peak), prob.objective(b.u, p, peak)
+        assert cost_a <= cost_b + 1e-9 and cost_b - cost_a < 1e-2 * abs(cost_a)

@@ -74,6 +74,6 @@ def report_runs(study: optuna.Study, config: SweepConfig) -> list[dict[str, Any]
     env_kwargs = plant_kwargs(dict(RunFolder(here[0]).read_config().get("env_kwargs") or {}))
     baselines = tuple(config.baselines) if config.baselines is not None else QUICK_BASELINES
     return evaluate_paths(here, out=config.run_folder_root / "report", baselines=baselines,
-                          env_kwargs=env_kwargs)  # fmt: skip
+                          env_kwargs=env_kwargs, jobs=None)  # every core  # fmt: skip
 
 

@@ -129,3 +129,69 @@ def test_the_bound_is_below_every_policy_on_the_cases_tested() -> None:
         assert peaks["bound_relaxed"] <= peaks["bound"] + 1e-9, case.name
         for policy in ("passive", "zero", "lqr", "lqr_ff"):
             assert peaks["bound"] <= peaks[policy] + 1e-9, (case.name, policy)
+
+
+#: what may differ between two runs of the same episodes: the measured step times
+TIMES = {"mean_step_ms", "max_step_ms"}
+
+
+def test_parallel_evaluation_is_the_serial_one() -> None:
+    """``jobs=2``: the same results in the same order, to the last digit (but the step times),
+    stateful policies (the LQG's estimate, the MPC's warm start) included."""
+    import dataclasses
+
+    cases = suite(["dlc_80", "random_3"])
+    policies = ["passive", "zero", "lqr_ff", "lqg_ff", "mpc", "mpc_preview"]
+    serial = evaluate(policies, cases, jobs=1)
+    parallel = evaluate(policies, cases, jobs=2)
+    assert [(r.policy, r.case) for r in parallel] == [(r.policy, r.case) for r in serial]
+    for a, b in zip(serial, parallel, strict=True):
+        for f in dataclasses.fields(a):
+            if f.name in TIMES or f.name == "history":
+                continue
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            assert x == y or (x != x and y != y), (a.policy, a.case, f.name, x, y)  # NaN == NaN
+        assert a.history.keys() == b.history.keys()
+        for key in a.history:
+            np.testing.assert_array_equal(a.history[key], b.history[key])
+
+
+def test_step_times_and_fallbacks_are_columns(tmp_path: Path) -> None:
+    """Every controller's inference time (mean and worst CPU ms of a step's predict) and the MPC's
+    fallbacks, in the summary, the table, the CSVs and the JSON; none for the passive truck."""
+    results = evaluate(["passive", "zero", "mpc"], DLC_80)
+    by_name = {row["policy"]: row for row in summarise(results)}
+    mpc, zero, passive = by_name["mpc"], by_name["zero"], by_name["passive"]
+    assert mpc["step_ms_worst"] >= mpc["step_ms_mean"] > 0 and mpc["fallbacks"] == 0
+    assert zero["step_ms_worst"] >= zero["step_ms_mean"] > 0 and np.isnan(zero["fallbacks"])
+    assert np.isnan(passive["step_ms_mean"]) and np.isnan(passive["fallbacks"])
+    episode = by_policy(results)["mpc"]
+    assert episode.max_step_ms >= episode.mean_step_ms > 0 and episode.fallbacks == 0
+    table = markdown_table(list(by_name.values()))
+    assert table.splitlines()[0].endswith("| step ms mean | step ms worst | fallbacks |")
+    assert table.splitlines()[2].endswith("| - | - | - |")  # passive
+    write_outputs(results, list(by_name.values()), tmp_path)
+    with open(tmp_path / "summary.csv") as f:
+        rows = {r["policy"]: r for r in csv.DictReader(f)}
+    assert float(rows["mpc"]["fallbacks"]) == 0 and float(rows["mpc"]["step_ms_worst"]) > 0
+    with open(tmp_path / "episodes.csv") as f:
+        assert {"mean_step_ms", "max_step_ms", "fallbacks"} <= set(next(csv.DictReader(f)))
+    data = json.loads((tmp_path / "evaluation.json").read_text())
+    assert data["summary"][2]["step_ms_mean"] == mpc["step_ms_mean"]
+
+
+@pytest.mark.parametrize("jobs", [0, -1, 1.5, True, "2"])
+def test_bad_jobs_are_refused(jobs) -> None:
+    with pytest.raises(ValueError, match="jobs must be an integer >= 1"):
+        evaluate(["zero"], DLC_80, jobs=jobs)
+
+
+def test_the_jobs_flag(capsys) -> None:
+    from agents.evaluation.__main__ import main
+
+    with pytest.raises(SystemExit):
+        main(["--baselines", "zero", "--cases", "dlc_80", "-j", "0"])
+    assert "-j/--jobs must be an integer >= 1" in capsys.readouterr().err
+    assert main(["--baselines", "zero", "lqr", "--cases", "dlc_80", "-j", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "| zero |" in out and "| lqr |" in out and "control period of 20 ms" in out

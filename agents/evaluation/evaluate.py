@@ -74,7 +74,8 @@ BASELINES = (
     "passive", "zero", "lqr", "lqr_ff", "lqg_ff", "mpc", "mpc_preview", "lqr_preview", "bound",
     "bound_relaxed",
 )  # fmt: skip
-#: the baselines of train.py's closing comparison: all but the MPCs, whose QPs take minutes
+#: the baselines of train.py's closing comparison: all but the MPCs (their 36 suite episodes take
+#: about 35 s of CPU: docs/mpc.md; `python -m agents.evaluation RUN` adds them)
 QUICK_BASELINES = tuple(b for b in BASELINES if not b.startswith("mpc"))
 HISTORY_KEYS = ("t", "delta_f", "R_f", "R_r", "phi", "currents")
 

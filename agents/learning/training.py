@@ -363,7 +363,7 @@ def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
             save_model(model, run.best_model)
     _close(venv, eval_env)
     if spec.final_evaluation and not interrupted:
-        # every baseline but the MPCs (minutes of QPs): `python -m agents.evaluation RUN` adds them
+        # every baseline but the MPCs (half a minute of QPs): `python -m agents.evaluation RUN` adds them
         evaluate_paths([str(run.path)], out=run.evaluation, plot_cases=["dlc_80"],
                        baselines=QUICK_BASELINES, env_kwargs=plant_kwargs(env_kwargs),
                        progress=progress_wanted(spec.progress, sys.stderr),

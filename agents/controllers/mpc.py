@@ -124,8 +124,10 @@ TRAVEL_PENALTY = 1e3  # exact-penalty weight per unit of normalised travel exces
 RELIEF_PENALTY = 1e4
 PEAK_WEIGHT = 10.0  # weight of the peak term w t^2 (0: none); chosen on training cases (docs/mpc.md)
 SOLVER = "daqp"  # docs/mpc.md: its worst step on the suite is a tenth of OSQP's
-#: DAQP settings: an iteration bound (a step that needs more falls back; docs/mpc.md measures the
-#: most a suite step needed and the time per iteration), its default tolerances
+#: DAQP settings: an iteration bound (a step that needs more falls back), its default tolerances.
+#: Measured (docs/mpc.md): about 0.45 ms a step plus 0.045-0.06 ms an iteration of CPU on this
+#: project's loaded 2-core machine, so 250 iterations take about 16 ms, under the 20 ms period; the
+#: hardest step met (an aggressive tuning's lane change) took 122
 DAQP_SETTINGS: dict[str, Any] = {"iter_limit": 250}
 #: DAQP's soft constraints: the reciprocal of the quadratic weight on a travel excess (a linear
 #: weight TRAVEL_PENALTY makes the exact penalty; the quadratic one 1e-6 only keeps it regular)

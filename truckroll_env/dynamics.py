@@ -177,6 +177,24 @@ def _road_blocks(layout: StepLayout, model: Any, offset: np.ndarray | None,
     return blocks
 
 
+def substep_times(dt: float, substeps: int) -> tuple[float, ...]:
+    """The sub-step instants of a control step, ``k dt / K`` for ``k = 1 .. K`` (s): the last is
+    the step's end, the others the interior instants whose pressures a step product samples
+    (:data:`OUT_SAMPLES`). A controller that must keep the relief valves shut holds its pressure
+    limit at these same instants (:mod:`agents.controllers.mpc`).
+
+    :param dt: the control period (s), > 0.
+    :param substeps: ``K``, the env's ``valve_substeps`` (>= 1).
+    :raises ValueError: on a non-positive ``dt`` or ``substeps``, naming it.
+    """
+    if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+    if not (isinstance(substeps, (int, np.integer)) and not isinstance(substeps, bool)
+            and substeps >= 1):  # fmt: skip
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+    return tuple(dt * k / substeps for k in range(1, int(substeps) + 1))
+
+
 def _fused(
     layout: StepLayout,
     model: Any,
@@ -198,8 +216,8 @@ def _fused(
         c = offset
         n_act = layout.n_act
         inputs = np.column_stack([model.B1, model.B2] if offset is None else [model.B1, model.B2, c])
-        for k in range(1, K + 1):  # the state after k dt / K; the last is the step's end
-            Ad, Bd = zoh(model.A, inputs, dt * k / K)
+        for t in substep_times(dt, K):  # the state after k dt / K; the last is the step's end
+            Ad, Bd = zoh(model.A, inputs, t)
             H = np.zeros((n, layout.z_width))  # x(t_k) = H z
             H[:, :n] = Ad
             H[:, Z_NOW] = Bd[:, 0]
@@ -502,4 +520,4 @@ def observation(xp: Any, z: Any, out: Any, extra: Any, noise: Any, inv_scales: A
 
 __all__ = ["N_OUT", "N_STATES", "OUT_NAMES", "StepTables", "Z_LAYOUT", "action_expansion",
            "contact_modes", "finish_step", "layout_of", "needs_valves", "output_map", "step_matrix",
-           "two_axle_layout"]  # fmt: skip
+           "substep_times", "two_axle_layout"]  # fmt: skip

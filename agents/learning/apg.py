@@ -359,7 +359,7 @@ def train_apg(spec: Any) -> Any:
                 norm = torch.nn.utils.clip_grad_norm_(actor.parameters, settings.max_grad_norm)
                 optimiser.step()
                 steps = (iteration + 1) * steps_per_batch
-                writer.add_scalar("train/loss", float(loss), steps)
+                writer.add_scalar("train/loss", loss.item(), steps)
                 for name, value in parts.items():
                     writer.add_scalar(f"train/{name}", value, steps)
                 writer.add_scalar("train/episode_peak_R", float(terms["episode_peak"].mean()), steps)

@@ -116,6 +116,8 @@ class EpisodeResult:
     #: the policy's inference time: mean and worst CPU time of a step's predict (ms)
     mean_step_ms: float = float("nan")
     max_step_ms: float = float("nan")
+    #: how fast the currents move: rms of their change per step over dt (mA/s); chatter shows here
+    rms_current_rate_mA_s: float = float("nan")
     #: steps that applied the policy's fallback (an MPC's unconverged solve); NaN: it has none
     fallbacks: float = float("nan")
     history: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
@@ -147,12 +149,21 @@ def run_episode(env: gym.Env, policy: BasePolicy, case: Case) -> EpisodeResult:
         episode_return=float(traj["reward"].sum()),
         steps=steps,
         lean_before_onset_deg=lean,
+        rms_current_rate_mA_s=_rms_rate(currents, config.dt),
         mean_step_ms=float(step_ms.mean()) if steps else float("nan"),
         max_step_ms=float(step_ms.max()) if steps else float("nan"),
         fallbacks=float(fallbacks) if fallbacks is not None else float("nan"),
         history={"t": traj["t"], "delta_f": traj["delta_f"], "R_f": traj["R_f"],
                  "R_r": traj["R_r"], "phi": traj["phi"], "currents": currents},
     )  # fmt: skip
+
+
+def _rms_rate(currents: np.ndarray, dt: float) -> float:
+    """rms over steps and valves of ``(i_k - i_(k-1)) / dt`` (mA/s), the first step from zero."""
+    if not len(currents):
+        return 0.0
+    change = np.diff(currents, axis=0, prepend=np.zeros((1, currents.shape[1])))
+    return float(np.sqrt(np.mean(change**2)) / dt * 1e3)
 
 
 def _horizon(env: gym.Env) -> int:
@@ -376,6 +387,7 @@ def summarise(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
             "lean_before_onset_deg": float(np.mean([r.lean_before_onset_deg for r in rs])),
             "relief_steps": int(sum(r.relief_steps for r in rs)),
             "rms_current_mA": float(np.mean([r.rms_current_mA for r in rs])),
+            "rms_current_rate_mA_s": float(np.mean([r.rms_current_rate_mA_s for r in rs])),
             "supply_energy_kJ": float(np.mean([r.hydraulic_energy_J for r in rs])) / 1e3,
             "mean_return": float(np.mean([r.episode_return for r in rs])),
             "peak_R_vs_bound": float(peaks.mean() / bound_mean) if bound else float("nan"),
@@ -406,6 +418,7 @@ _COLUMNS = [
     ("lean_before_onset_deg", "lean before onset (deg)", "{:.2f}"),
     ("relief_steps", "relief steps", "{}"),
     ("rms_current_mA", "rms current (mA)", "{:.2f}"),
+    ("rms_current_rate_mA_s", "rms current rate (mA/s)", "{:.0f}"),
     ("supply_energy_kJ", "supply energy (kJ)", "{:.1f}"),
     ("mean_return", "mean return", "{:.1f}"),
     ("peak_R_vs_bound", "peak / bound", "{:.2f}"),

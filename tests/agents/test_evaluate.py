@@ -61,6 +61,17 @@ def test_zero_current_metrics_match_the_model(dlc80_results: list) -> None:
     assert zero.hydraulic_energy_J == pytest.approx(energy, rel=1e-9)
 
 
+def test_current_rate_is_the_rms_step_change_over_dt(dlc80_results: list) -> None:
+    results = by_policy(dlc80_results)
+    assert results["zero"].rms_current_rate_mA_s == 0.0
+    lqr_ff = results["lqr_ff"]
+    i = lqr_ff.history["currents"]  # A, one row per step; the episode starts at zero current
+    change = np.vstack([i[:1], np.diff(i, axis=0)])
+    expected = np.sqrt(np.mean(change**2)) / 0.02 * 1e3
+    assert lqr_ff.rms_current_rate_mA_s == pytest.approx(expected, rel=1e-12)
+    assert lqr_ff.rms_current_rate_mA_s > 0.0
+
+
 def test_passive_is_the_truck_without_actuators(dlc80_results: list) -> None:
     from agents.controllers.passive import simulate_passive
     from truckroll_env.manoeuvres import make_manoeuvre

@@ -210,7 +210,7 @@ def test_the_per_track_table_pools_a_configurations_seeds(monkeypatch) -> None:
 
     peaks = {"s0": (0.6, 0.7, 0.8), "s1": (0.7, 0.8, 0.9), "s2": (0.65, 0.75, 0.85)}
 
-    def fake_evaluate(policies, cases, kwargs):
+    def fake_evaluate(policies, cases, kwargs, jobs=None):
         names = [getattr(p, "name", p) for p in policies]
         return [r for n in names for r in episodes_of(n, peaks.get(n, (0.7, 0.7, 0.7)))]
 

@@ -16,6 +16,8 @@ def as_array(xp: Any, a: np.ndarray, like: Any) -> Any:
     """``a`` as an array of ``xp``: for torch on ``like``'s device, floats in ``like``'s dtype."""
     if xp is np:
         return a
+    if not a.flags.writeable:  # the step tables are read-only; torch would share them writable
+        a = a.copy()
     if a.dtype.kind == "f":
         return xp.as_tensor(a, device=like.device, dtype=like.dtype)
     return xp.as_tensor(a, device=like.device)

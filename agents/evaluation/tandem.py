@@ -1,0 +1,331 @@
+"""TruckRollTandem-v0's baselines on a fixed suite, and the trade-off of its linear controllers.
+
+    python -m agents.evaluation.tandem suite [--cases dlc_80_C ...] [--out DIR]
+    python -m agents.evaluation.tandem pareto --out DIR [--comfort-weights 0 0.02 ...]
+    python -m agents.evaluation.tandem tune
+
+**The suite** (:data:`TANDEM_SUITE`): the double lane change at 60 and 80 km/h and the fishhook
+at 80 km/h, each on an ISO 8608 class B and class C road, every case at its standard test's
+nominal shape with a fixed steering amplitude: the one that gives the closed valves a peak
+``max_i |R_i|`` of :data:`TARGET_PEAK_R` on a flat road (the env's calibration at
+``target_peak_load_transfer=0.6``, read off and fixed, so that the passive truck meets the same
+steering; the road adds to the peak). Seeds from :data:`TANDEM_SEED_BASE` = 11 000, disjoint from every training seed (below
+10 000) and from ``TruckRoll-v0``'s suite (10 000-10 109); the B and C cases of a manoeuvre
+share a seed, so their roads have the same phases and differ by the class's factor 2 only
+(the env's class option keeps the other draws). Every policy meets the same episodes.
+
+**Metrics** per policy (:func:`summarise`): mean over the cases of the episode's peak
+``max_i |R_i|`` (``info["episode_peak_R"]``; an episode that lifts a wheel ends there, its peak
+>= 1), mean ISO 2631-1 total value ``a_v`` at the seat over the episode (``info["a_v"]`` at its
+last step, axes y, z, roll; m/s^2), the steps with a relief valve open (``relief_active``), the
+steps on a bump stop (``travel_violation``), the rollovers (lift-offs) and the mean return.
+
+**The baselines** (:data:`agents.controllers.registry.TANDEM_BASELINES`): ``passive`` (no
+actuators: the env made with ``actuated=False``), ``zero`` (valves closed), ``lqr``, ``lqr_ff``
+(:mod:`agents.controllers.tandem_lqr`, designed at :data:`DESIGN_CURRENT_WEIGHT`, the rest the
+env's reward weights).
+
+**The Pareto front** (``pareto``): each linear controller over the comfort weight ``w_c`` (the
+rollover weight ``w_R`` 1, the current weight :data:`DESIGN_CURRENT_WEIGHT`), its mean peak
+``|R|`` against its mean ``a_v`` on the suite, with passive and closed valves beside them:
+``tandem_pareto.png`` and ``pareto.json`` in ``--out``.
+
+**Tuning** (``tune``): the current weight of the default designs, on the suite's cases at
+training seeds (:data:`TUNING_SEED_BASE`), never on the suite's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import truckroll_env  # noqa: F401  (registers TruckRollTandem-v0)
+from agents.controllers.policy import BasePolicy
+from agents.controllers.registry import (
+    TANDEM_BASELINES,
+    TANDEM_ENV_KWARGS,
+    TANDEM_LINEAR_BASELINES,
+    make_tandem_baseline,
+)
+from agents.controllers.tandem_lqr import DEFAULT_CURRENT_WEIGHT
+from agents.evaluation.suite import EVAL_SEED_BASE, Case
+from truckroll_env.core import rollout
+from truckroll_env.manoeuvres import nominal_shape
+
+ENV_ID = "TruckRollTandem-v0"
+#: the tandem suite's seeds: above TruckRoll-v0's suite (10 000-10 109), above every training seed
+TANDEM_SEED_BASE = EVAL_SEED_BASE + 1000
+#: the tuning sweep's seeds: training seeds (below EVAL_SEED_BASE), the same cases otherwise
+TUNING_SEED_BASE = 1000
+#: zero-current peak max_i |R_i| on a flat road that set each case's amplitude (assumed: on
+#: class C the road brings the closed valves near lift-off)
+TARGET_PEAK_R = 0.6
+#: (name, manoeuvre, speed km/h, steering amplitude deg) of the suite, each on class B and C; the
+#: amplitude is the env's calibration to TARGET_PEAK_R with actuators at zero current, flat road
+#: (``reset(options={"target_peak_load_transfer": 0.6, ...})``, ``info["amplitude_deg"]``)
+_MANOEUVRES: tuple[tuple[str, str, float, float], ...] = (
+    ("dlc_60", "dlc", 60.0, 5.023),
+    ("dlc_80", "dlc", 80.0, 3.286),
+    ("fishhook_80", "fishhook", 80.0, 1.957),
+)
+ROAD_CLASSES: tuple[str, ...] = ("B", "C")
+#: the current weight w_i of the default LQR designs (tuned by ``tune``); the others are the env's
+DESIGN_CURRENT_WEIGHT = DEFAULT_CURRENT_WEIGHT
+#: the comfort weights w_c (s^4/m^2) of the Pareto sweep
+PARETO_COMFORT_WEIGHTS: tuple[float, ...] = (0.0, 0.005, 0.02, 0.05, 0.2, 1.0)
+TUNING_CURRENT_WEIGHTS: tuple[float, ...] = (0.01, 0.1, 1.0, 3.0, 10.0, 30.0, 100.0)
+#: the per-policy metrics of :func:`summarise`
+METRICS: tuple[str, ...] = ("peak_R", "a_v", "relief_steps", "stop_steps", "rollovers",
+                            "return")  # fmt: skip
+
+
+def tandem_cases(seed_base: int = TANDEM_SEED_BASE) -> tuple[Case, ...]:
+    """The suite's cases with seeds from ``seed_base`` (one seed per manoeuvre and speed).
+
+    :param seed_base: the first seed (:data:`TANDEM_SEED_BASE` for the suite,
+        :data:`TUNING_SEED_BASE` for tuning).
+    """
+    cases = []
+    for k, (name, manoeuvre, speed, amplitude) in enumerate(_MANOEUVRES):
+        for road_class in ROAD_CLASSES:
+            options = (("manoeuvre", manoeuvre), ("shape", nominal_shape(manoeuvre)),
+                       ("speed_kmh", speed), ("amplitude_deg", amplitude),
+                       ("road_class", road_class))  # fmt: skip
+            cases.append(Case(f"{name}_{road_class}", seed_base + k, manoeuvre, speed, amplitude,
+                              extra_options=options))  # fmt: skip
+    return tuple(cases)
+
+
+TANDEM_SUITE: tuple[Case, ...] = tandem_cases()
+
+
+def select_cases(names: Sequence[str] | None) -> tuple[Case, ...]:
+    """The suite, or its named subset.
+
+    :raises ValueError: an unknown case name, listing the valid ones.
+    """
+    if not names:
+        return TANDEM_SUITE
+    by_name = {c.name: c for c in TANDEM_SUITE}
+    unknown = [n for n in names if n not in by_name]
+    if unknown:
+        raise ValueError(f"unknown case {', '.join(map(repr, unknown))}; valid cases: "
+                         f"{', '.join(by_name)}")  # fmt: skip
+    return tuple(by_name[n] for n in names)
+
+
+def make_env(name: str) -> gym.Env:
+    """The env a tandem baseline runs in (``passive``: without actuators)."""
+    return gym.make(ENV_ID, **TANDEM_ENV_KWARGS.get(name, {}))
+
+
+def baseline(name: str, env: gym.Env, **weights: float | None) -> BasePolicy:
+    """A tandem baseline for ``env`` (the linear ones' design weights by keyword)."""
+    return make_tandem_baseline(name, env.unwrapped, **weights)
+
+
+def run_case(env: gym.Env, policy: BasePolicy, case: Case) -> dict[str, Any]:
+    """One case through the env (TimeLimit included): its metrics.
+
+    :return: ``case``, ``peak_R`` (-), ``a_v`` (m/s^2), ``relief_steps``, ``stop_steps``,
+        ``rollover``, ``steps``, ``return``.
+    """
+    traj = rollout(env, policy, case.seed, case.options)
+    return {
+        "case": case.name,
+        "peak_R": float(traj["episode_peak_R"][-1]),
+        "a_v": float(traj["a_v"][-1]),
+        "relief_steps": int(traj["relief_active"].sum()),
+        "stop_steps": int(traj["travel_violation"].sum()),
+        "rollover": bool(traj["lift_off"].any()),
+        "steps": int(traj.steps),
+        "return": float(traj["reward"].sum()),
+    }
+
+
+def summarise(episodes: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """Mean peak ``|R|``, mean ``a_v`` and mean return; relief and stop steps and rollovers summed."""
+    return {
+        "peak_R": float(np.mean([e["peak_R"] for e in episodes])),
+        "a_v": float(np.mean([e["a_v"] for e in episodes])),
+        "relief_steps": int(sum(e["relief_steps"] for e in episodes)),
+        "stop_steps": int(sum(e["stop_steps"] for e in episodes)),
+        "rollovers": int(sum(e["rollover"] for e in episodes)),
+        "return": float(np.mean([e["return"] for e in episodes])),
+    }
+
+
+def evaluate_policy(name: str, cases: Sequence[Case], **weights: float | None) -> dict[str, Any]:
+    """A tandem baseline on ``cases``: its episodes and their summary.
+
+    :param name: a tandem baseline (:data:`TANDEM_BASELINES`).
+    :param cases: the cases.
+    :param weights: the linear baselines' design weights.
+    """
+    env = make_env(name)
+    policy = baseline(name, env, **weights)
+    episodes = [run_case(env, policy, case) for case in cases]
+    env.close()
+    return {"policy": name, "weights": _weights_label(name, policy), "episodes": episodes,
+            **summarise(episodes)}  # fmt: skip
+
+
+def _weights_label(name: str, policy: Any) -> str:
+    w = getattr(policy, "weights", None)
+    if w is None:
+        return "-"
+    return f"w_R={w.load_transfer:g} w_c={w.comfort:g} w_i={w.current:g}"
+
+
+def table(rows: Sequence[dict[str, Any]]) -> str:
+    """A markdown table of summaries."""
+    lines = ["| policy | weights | mean peak abs(R) | mean a_v m/s^2 | relief steps | stop steps "
+             "| rollovers | mean return |",
+             "|---|---|--:|--:|--:|--:|--:|--:|"]  # fmt: skip
+    for r in rows:
+        lines.append(f"| {r['policy']} | {r['weights']} | {r['peak_R']:.4f} | {r['a_v']:.4f} | "
+                     f"{r['relief_steps']} | {r['stop_steps']} | {r['rollovers']} | "
+                     f"{r['return']:.2f} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def case_table(rows: Sequence[dict[str, Any]]) -> str:
+    """Peak ``|R|`` / ``a_v`` per case and policy."""
+    cases = [e["case"] for e in rows[0]["episodes"]]
+    lines = ["| policy | " + " | ".join(cases) + " |", "|---|" + "--:|" * len(cases)]
+    for r in rows:
+        cells = [f"{e['peak_R']:.3f} / {e['a_v']:.2f}{' (lift-off)' if e['rollover'] else ''}"
+                 for e in r["episodes"]]  # fmt: skip
+        lines.append(f"| {r['policy']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def run_suite(cases: Sequence[Case], names: Sequence[str] = tuple(TANDEM_BASELINES)) -> list[dict]:
+    """Every named baseline on ``cases``, in order.
+
+    :raises ValueError: an unknown baseline name.
+    """
+    for name in names:
+        if name not in TANDEM_BASELINES:
+            raise ValueError(f"unknown tandem baseline {name!r}; valid tandem baselines: "
+                             f"{', '.join(TANDEM_BASELINES)}")  # fmt: skip
+    return [evaluate_policy(name, cases) for name in names]
+
+
+def run_pareto(cases: Sequence[Case], comfort_weights: Sequence[float],
+               current: float = DESIGN_CURRENT_WEIGHT) -> dict[str, Any]:  # fmt: skip
+    """The linear controllers over the comfort weight, passive and closed valves beside them."""
+    result: dict[str, Any] = {"cases": [c.name for c in cases], "current": current,
+                              "references": run_suite(cases, ("passive", "zero"))}  # fmt: skip
+    for name in TANDEM_LINEAR_BASELINES:
+        result[name] = [evaluate_policy(name, cases, comfort=w, current=current)
+                        for w in comfort_weights]  # fmt: skip
+    return result
+
+
+def plot_pareto(result: dict[str, Any], path: Path) -> None:
+    """Mean peak ``|R|`` against mean ``a_v``: each linear controller's curve over ``w_c``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    for name, marker in zip(TANDEM_LINEAR_BASELINES, ("o", "s"), strict=True):
+        rows = result[name]
+        x = [r["a_v"] for r in rows]
+        y = [r["peak_R"] for r in rows]
+        ax.plot(x, y, marker=marker, label=f"{name} (w_c swept)")
+        for r, xi, yi in zip(rows, x, y, strict=True):
+            w_c = r["weights"].split("w_c=")[1].split()[0]
+            ax.annotate(w_c, (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    for ref, marker in zip(result["references"], ("^", "v"), strict=True):
+        label = {"passive": "passive (no actuators)", "zero": "closed valves"}[ref["policy"]]
+        ax.plot([ref["a_v"]], [ref["peak_R"]], marker=marker, ls="none", ms=9, label=label)
+    ax.set_xlabel("mean ISO 2631-1 total value a_v at the seat (m/s^2)")
+    ax.set_ylabel("mean peak max_i |R_i|")
+    ax.set_title(f"TruckRollTandem-v0: rollover risk against comfort\n{len(result['cases'])} suite "
+                 f"cases, w_R = 1, w_i = {result['current']:g}; labels: w_c (s^4/m^2)",
+                 fontsize=9)  # fmt: skip
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def pareto_table(result: dict[str, Any]) -> str:
+    rows = list(result["references"])
+    for name in TANDEM_LINEAR_BASELINES:
+        rows += result[name]
+    return table(rows)
+
+
+def _strip(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [dict(r) for r in rows]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m agents.evaluation.tandem",
+                                     description="TruckRollTandem-v0's baselines on its fixed "
+                                                 "suite, and their rollover-comfort trade-off")  # fmt: skip
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_suite = sub.add_parser("suite", help="the baselines on the fixed suite")
+    p_suite.add_argument("--cases", nargs="*", default=None)
+    p_suite.add_argument("--baselines", nargs="*", default=list(TANDEM_BASELINES))
+    p_suite.add_argument("--out", type=Path, default=None, help="folder for suite.json")
+    p_par = sub.add_parser("pareto", help="the linear controllers over the comfort weight")
+    p_par.add_argument("--out", type=Path, required=True,
+                       help="folder for tandem_pareto.png and pareto.json")
+    p_par.add_argument("--cases", nargs="*", default=None)
+    p_par.add_argument("--comfort-weights", nargs="*", type=float,
+                       default=list(PARETO_COMFORT_WEIGHTS), help="w_c values (s^4/m^2)")
+    p_par.add_argument("--current", type=float, default=DESIGN_CURRENT_WEIGHT,
+                       help="the designs' current weight w_i")
+    sub.add_parser("tune", help="the default designs' current weight, on training seeds")
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    try:
+        if args.command == "suite":
+            cases = select_cases(args.cases)
+            rows = run_suite(cases, args.baselines)
+            print(f"{len(cases)} cases (seeds {sorted({c.seed for c in cases})})")
+            print(table(rows))
+            print()
+            print("peak max_i |R_i| / a_v (m/s^2) per case:")
+            print(case_table(rows))
+            if args.out is not None:
+                args.out.mkdir(parents=True, exist_ok=True)
+                (args.out / "suite.json").write_text(json.dumps(_strip(rows), indent=2))
+        elif args.command == "pareto":
+            cases = select_cases(args.cases)
+            result = run_pareto(cases, args.comfort_weights, args.current)
+            print(pareto_table(result))
+            args.out.mkdir(parents=True, exist_ok=True)
+            plot_pareto(result, args.out / "tandem_pareto.png")
+            (args.out / "pareto.json").write_text(json.dumps(result, indent=2))
+            print(f"wrote {args.out / 'tandem_pareto.png'}")
+        else:
+            cases = tandem_cases(TUNING_SEED_BASE)
+            rows = run_suite(cases, ("passive", "zero"))
+            rows += [evaluate_policy(name, cases, current=w)
+                     for name in TANDEM_LINEAR_BASELINES for w in TUNING_CURRENT_WEIGHTS]  # fmt: skip
+            print(f"tuning on seeds {sorted({c.seed for c in cases})} (training seeds)")
+            print(table(rows))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wall time {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

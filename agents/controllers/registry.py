@@ -21,6 +21,7 @@ from agents.controllers.lqr_preview import LQRPreviewPolicy
 from agents.controllers.mpc import make_mpc
 from agents.controllers.policy import BasePolicy, ZeroCurrentPolicy
 from agents.controllers.tandem_lqr import (
+    WEIGHT_FIELDS,
     TandemLQRFeedforwardPolicy,
     TandemLQRPolicy,
     tandem_config,
@@ -112,6 +113,10 @@ def make_tandem_baseline(name: str, env: Any, **weights: float | None) -> BasePo
     if name not in TANDEM_BASELINES:
         raise ValueError(f"unknown tandem baseline {name!r}; valid tandem baselines: "
                          f"{', '.join(TANDEM_BASELINES)}")  # fmt: skip
+    unknown = sorted(set(weights) - set(WEIGHT_FIELDS))
+    if unknown:
+        raise ValueError(f"unknown weight {', '.join(map(repr, unknown))}; valid: "
+                         f"{', '.join(WEIGHT_FIELDS)}")  # fmt: skip
     given = {k: v for k, v in weights.items() if v is not None}
     if given and name not in TANDEM_LINEAR_BASELINES:
         raise ValueError(f"baseline {name!r} has no design weights, got {', '.join(given)}")

@@ -16,26 +16,45 @@ drops (the rigid lateral shift and the rigid turn of the heading at the body's l
 ``U psi``) span an invariant subspace of the plant on which no load transfer, travel or seat
 signal depends, so ``A_z = T A T^+`` is the plant in these coordinates exactly (tested to
 round-off), and the double zero eigenvalue of the free lateral position and heading (uncontrollable,
-not stabilisable) is gone. The filter states are not observed but are driven only by the seat's
-accelerations, which the observed state, the steering and the current fix: the policy carries
-them as a model prediction ``x_f,k+1 = A_fz z_k + A_ff x_f,k + B_f u_k + b_f delta_k`` (the rows of
-the exact step; the road's share within one step is left out), corrected at each step to the
-three observed outputs (the least-norm correction). It is therefore stateful: it restarts at
-``reset()`` (or ``episode_start``) with the filters at rest. The road is an unmeasured disturbance.
+not stabilisable) is gone.
+
+**The filter states are not observed, and the policy does not feed them back.** The design has
+the seat's weighting filters in its state, so the cost is the env's frequency-weighted one and
+the gain on the plant coordinates is shaped by it; the policy applies that gain's plant (and
+steering) columns only, ``K_applied``, and drops the filter columns: nothing feeds back from the
+filters, so the loop it closes is the plant's under ``K_applied`` plus the filters' own stable
+modes (checked stable at each design, ``applied_poles``). Measured on the tandem suite (six
+cases, ``docs/tandem.md`` s.10): feeding the filter columns back on a model prediction of the
+filter states (the rows of the exact step, from rest, the road's share in the step left out:
+its error is as large as the signal, because the seat's accelerations also feed the road's
+elevation through) changes LQR-FF's mean peak ``|R|`` from 0.847 to 0.859 and its mean ``a_v``
+from 1.421 to 1.434 m/s^2, and least-norm corrections to the observed ``aw_*`` change that by
+less than 0.002: the filter columns buy nothing here. So the policies are stateless, read only
+the observation's plant coordinates (and steering), and the road is an unmeasured disturbance.
+
+**The driver's seat is not on the centreline** (0.5 m left, assumed, ``TandemTruckParams.y_seat``):
+its vertical acceleration carries ``y_seat phi''``, so the env's comfort cost is not
+mirror-symmetric and neither would be its LQR. The design splits the seat's vertical signal
+into its mirror-even part and its mirror-odd part (``seat_z = even + odd``), each through its own
+``W_k`` filter, and weights ``aw_z,even^2 + aw_z,odd^2``: the seat's ``aw_z^2`` but the cross
+term ``2 aw_z,even aw_z,odd``, whose mean vanishes for a mirror-symmetric closed loop on a road
+whose two tracks have the same statistics (the env's). The design is then mirror-symmetric.
 
 **Cost**: the env's per-step cost (:mod:`truckroll_env.tandem.reward`) less its violation charge
 (no quadratic form): ``w_R mean_i R_i^2 + w_c sum_a (k_a aw_a)^2 + w_s mean_p (e_p / e_max,p)^2
 + w_i mean_j a_j^2`` on the normalised actions ``a`` (the independent six or the antisymmetric
 three, as the env's ``action_mode``): ``w_R`` (the rollover weight) and ``w_c`` (the comfort
-weight) are the knobs of the trade-off, by default the env's ``reward_weights``.
+weight) are the knobs of the trade-off. Defaults: the env's ``reward_weights`` but the current
+weight, :data:`DEFAULT_CURRENT_WEIGHT` (tuned on training seeds).
 
 **Feedforward** (:class:`TandemLQRFeedforwardPolicy`): the steering as the output of a lightly
 damped oscillator (:class:`agents.controllers.lqr.SteeringOscillator`, the two-axle design's
 0.6 Hz, zeta 0.1), driving the plant through the exact step's steering column; the gain feeds
 forward the observed steering angle and rate.
 
-Both gains are mirror-symmetric (the truck is; the optimal gain of a mirror-symmetric problem is
-unique, so it commutes with the mirror: tested to round-off) and give zero current at rest.
+Both gains are mirror-symmetric (the truck and the design's cost are; the optimal gain of a
+mirror-symmetric problem is unique, so it commutes with the mirror: tested to round-off) and
+give zero current at rest (``a = -K s`` with no offset).
 
 >>> import gymnasium as gym
 >>> import truckroll_env
@@ -65,13 +84,13 @@ from truckroll_env import simulation as sim
 from truckroll_env.ride.model import WHEEL_PATHS
 from truckroll_env.tandem import simulation as tsim
 from truckroll_env.tandem.comfort import WeightingFilters
-from truckroll_env.tandem.discrete import DiscreteTandem
 from truckroll_env.tandem.reward import TandemRewardWeights
 
 #: the current weight w_i of the default designs (-): the env's reward has 0.01, at which the
-#: LQRs saturate the valves, open the relief valves and meet the stops; the largest mean return
-#: on the suite's cases at training seeds (``python -m agents.evaluation.tandem tune``,
-#: docs/tandem.md s.10) is at 3 for both
+#: LQRs saturate the valves, open the relief valves, meet the stops and lift a wheel in four of six
+#: cases; the rule (as the two-axle LQR's): the largest mean return among the weights that never
+#: press a bump stop, on the suite's cases at training seeds (``python -m agents.evaluation.tandem
+#: tune``, docs/tandem.md s.10): 3 for both (LQR 438.0, LQR-FF 539.6)
 DEFAULT_CURRENT_WEIGHT = 3.0
 #: the weights a sweep sets by keyword (:class:`TandemRewardWeights` fields)
 WEIGHT_FIELDS: tuple[str, ...] = ("load_transfer", "comfort", "suspension", "current")
@@ -118,12 +137,42 @@ def _filters() -> WeightingFilters:
     return WeightingFilters(tsim.COMFORT_AXES)
 
 
+#: the design's weighting filters, on the seat signals ``seat_y``, the mirror-even and the
+#: mirror-odd part of ``seat_z``, ``seat_roll`` (the env's filters with the vertical one twice)
+DESIGN_FILTER_INPUTS: tuple[str, ...] = ("seat_y", "seat_z_even", "seat_z_odd", "seat_roll")
+
+
+def design_filter_names() -> tuple[str, ...]:
+    """The design's filter states: the env's (``Wd_y_*``, ``Wk_z_*`` on the even part of
+    ``seat_z``, ``We_roll_*``), then ``Wk_zodd_*`` on its odd part."""
+    f = _filters()
+    return (*f.state_names, *(n.replace("Wk_z_", "Wk_zodd_") for n in f.state_names
+                              if n.startswith("Wk_z_")))  # fmt: skip
+
+
+def _design_filters() -> tuple[NDArray, NDArray, NDArray]:
+    """``(A, B, C)`` of the design's filters: inputs :data:`DESIGN_FILTER_INPUTS`, outputs
+    ``aw_y, aw_z_even, aw_z_odd, aw_roll``."""
+    f = _filters()
+    z = [k for k, n in enumerate(f.state_names) if n.startswith("Wk_z_")]
+    n, nz = f.n_states, len(z)
+    A = scipy.linalg.block_diag(f.A, f.A[np.ix_(z, z)])
+    B = np.zeros((n + nz, 4))
+    B[:n, 0], B[:n, 1], B[:n, 3] = f.B[:, 0], f.B[:, 1], f.B[:, 2]
+    B[n:, 2] = f.B[z, 1]
+    C = np.zeros((4, n + nz))
+    C[0, :n], C[1, :n], C[3, :n] = f.C[0], f.C[1], f.C[2]
+    C[2, n:] = f.C[1, z]
+    return A, B, C
+
+
 @dataclass(frozen=True, eq=False)
 class TandemLQRDesign:
     """One discrete LQR design of the tandem truck, in design coordinates
-    ``s = [z / scale (38), x_f (20), (delta / 0.1 rad, delta' / 0.5 rad/s)]`` (the scaled
-    observed plant coordinates, the weighting filters' states, the feedforward design's scaled
-    steering), actions the env's normalised ones; ``a = -K s``.
+    ``s = [z / scale (38), x_f (28), (delta / 0.1 rad, delta' / 0.5 rad/s)]`` (the scaled
+    observed plant coordinates, the design's weighting filter states
+    (:func:`design_filter_names`), the feedforward design's scaled steering), actions the env's
+    normalised ones; ``a = -K s``.
 
     :param speed: design speed (m/s).
     :param A: discrete state matrix of ``s``.
@@ -133,9 +182,11 @@ class TandemLQRDesign:
     :param K: the gain.
     :param P: the stabilising Riccati solution.
     :param closed_loop_poles: eigenvalues of ``A - B K``.
-    :param predictor: ``(A_f, B_f, b_f)``: the filter states' rows of the exact step on
-        ``[z / scale, x_f]``, the normalised action and the steering angle (rad).
-    :param reduction: ``(T, T^+)``: the observed coordinates on the plant's 60 states and back.
+    :param K_applied: the gain the policy applies: ``K`` without its filter-state columns, on
+        ``[z / scale, (delta / 0.1 rad, delta' / 0.5 rad/s)]``.
+    :param applied_poles: eigenvalues of the loop it closes (the filters' own modes among them:
+        nothing feeds back from them).
+    :param aw_map: ``(3, 28)``: ``aw_y, aw_z, aw_roll`` (the env's, at its seat) from ``x_f``.
     """
 
     speed: float
@@ -146,8 +197,9 @@ class TandemLQRDesign:
     K: NDArray[np.float64]
     P: NDArray[np.float64]
     closed_loop_poles: NDArray[np.complex128]
-    predictor: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
-    reduction: tuple[NDArray[np.float64], NDArray[np.float64]]
+    K_applied: NDArray[np.float64]
+    applied_poles: NDArray[np.complex128]
+    aw_map: NDArray[np.float64]
 
 
 def design_system(
@@ -158,54 +210,75 @@ def design_system(
 ) -> tuple[NDArray, NDArray, NDArray, NDArray, dict[str, Any]]:
     """The scaled discrete design problem ``(A, B, Q, R)`` at one speed, and its pieces.
 
+    The plant in the observed coordinates ``z = T x`` (exact: the dropped directions are
+    invariant), the seat's weighting filters driven by its signals (the vertical one split into
+    its mirror-even and mirror-odd parts, each through its own ``W_k``), the steering and the
+    currents held over the step: discretised exactly (zero-order hold) at ``dt``. The road is
+    left out (an unmeasured disturbance).
+
     :param config: the env's configuration (actuated: the LQR needs actuators).
     :param speed: forward speed (m/s).
     :param weights: the cost weights (:class:`TandemRewardWeights`; the violation charge unused).
     :param oscillator: the steering model of the feedforward design, or None (state feedback).
-    :return: ``A, B, Q, R`` and a dict with ``predictor``, ``reduction`` and ``invariance`` (the
-        largest entry of ``T A (I - T^+ T)`` relative to ``T A``'s: round-off when the reduction
-        is exact).
+    :return: ``A, B, Q, R`` and a dict with ``aw_map``, ``reduction`` (``T``,
+        ``T^+`` on the plant's 40 states) and ``invariance`` (the largest entry of
+        ``T A (I - T^+ T)`` relative to ``T A``'s: round-off when the reduction is exact).
     """
     if not config.actuated:
         raise ValueError("actuated must be True for an LQR (the passive truck has no input)")
-    env_plant = tsim.build_tandem_plant(speed, config.truck, config.actuators, config.bars,
-                                        config.actuated, config.dt)  # fmt: skip
-    model = env_plant.model
-    filters = _filters()
-    disc = DiscreteTandem(model.plant, config.dt, filters=filters)
-    n_p, n_f = model.n_plant, filters.n_states
+    plant = tsim.build_tandem_plant(speed, config.truck, config.actuators, config.bars,
+                                    config.actuated, config.dt).model.plant  # fmt: skip
     observed = tsim.observed_states(config)
-    T = scipy.linalg.block_diag(model.state_map(observed), np.eye(n_f))  # (58, 60)
+    T = tsim.TandemStepModel(plant, _filters()).state_map(observed)
     T_inv = np.linalg.pinv(T)
-    Az = T @ disc.Ad @ T_inv
-    kernel = np.eye(n_p + n_f) - T_inv @ T
-    invariance = np.abs(T @ disc.Ad @ kernel).max() / np.abs(T @ disc.Ad).max()
+    n_z = len(observed)
+    invariance = (np.abs(T @ plant.A @ (np.eye(plant.n_states) - T_inv @ T)).max()
+                  / np.abs(T @ plant.A).max())  # fmt: skip
     G = tsim.action_expansion(config)  # currents (A) per normalised action
-    Bz = T @ disc.B_current @ G
-    bz = T @ disc.B_delta
-    obs_scales = tsim.observation_scales(config)[: len(observed)]
-    scales = np.concatenate([obs_scales, np.ones(n_f)])
-    A = Az / scales[:, None] * scales[None, :]
-    B = Bz / scales[:, None]
-    b_delta = bz / scales  # per rad
-    # the cost's outputs (after a step, on the 60 states; none has a current feedthrough)
-    R_names = list(tsim.LOAD_TRANSFERS)
-    aw_names = list(tsim.WEIGHTED_OUTPUTS)
-    travel_names = list(tsim.TRAVEL_OUTPUTS)
-    omap = disc.output_map([*R_names, *aw_names, *travel_names])
-    limits = model.plant.travel_limits()
+    n_act = G.shape[1]
+    # the seat signals on (z, delta, a); the vertical one split by the mirror
+    Cs, D1s, D2s = plant.output_matrix(_filters().inputs)
+    rows = np.hstack([Cs @ T_inv, D1s[:, [0]], D2s @ G])
+    signs, order = mirror_signs_and_order(observed)
+    M = scipy.linalg.block_diag(np.eye(n_z)[order] * signs[:, None], [[-1.0]],
+                                _action_mirror(n_act))  # fmt: skip
+    z_row = rows[1]
+    seat = np.vstack([rows[0], (z_row + z_row @ M) / 2, (z_row - z_row @ M) / 2, rows[2]])
+    A_f, B_f, C_f = _design_filters()
+    n_f = A_f.shape[0]
+    n = n_z + n_f
+    # continuous [z, x_f]' = Ac [z, x_f] + Bc a + bc delta, discretised by one exponential
+    block = np.zeros((n + n_act + 1, n + n_act + 1))
+    block[:n_z, :n_z] = T @ plant.A @ T_inv
+    block[:n_z, n : n + n_act] = T @ plant.B2 @ G
+    block[:n_z, -1] = T @ plant.B1[:, 0]
+    block[n_z:n, :n_z] = B_f @ seat[:, :n_z]
+    block[n_z:n, n_z:n] = A_f
+    block[n_z:n, -1] = B_f @ seat[:, n_z]
+    block[n_z:n, n : n + n_act] = B_f @ seat[:, n_z + 1 :]
+    E = scipy.linalg.expm(block * config.dt)
+    scales = np.concatenate([tsim.observation_scales(config)[:n_z], np.ones(n_f)])
+    A = E[:n, :n] / scales[:, None] * scales[None, :]
+    B = E[:n, n : n + n_act] / scales[:, None]
+    b_delta = E[:n, -1] / scales  # per rad
+    # the cost's outputs at the sample: load transfers, weighted seat signals, travels
+    C_R, D_R, _ = plant.output_matrix(list(tsim.LOAD_TRANSFERS))
+    C_e, D_e, _ = plant.output_matrix(list(tsim.TRAVEL_OUTPUTS))
+    limits = plant.travel_limits()
+    k = _filters().factors  # y, z, roll
+    C = np.zeros((3 + 4 + len(WHEEL_PATHS), n))
+    C[:3, :n_z], C[7:, :n_z] = C_R @ T_inv, C_e @ T_inv
+    C[3:7, n_z:] = C_f
+    D = np.concatenate([D_R[:, 0], np.zeros(4), D_e[:, 0]])
     w_out = np.concatenate([
-        np.full(len(R_names), weights.load_transfer / len(R_names)),
-        weights.comfort * filters.factors**2,
+        np.full(3, weights.load_transfer / 3),
+        weights.comfort * np.array([k[0], k[1], k[1], k[2]]) ** 2,
         weights.suspension / len(WHEEL_PATHS) / limits**2,
     ])  # fmt: skip
-    C = omap.C @ T_inv * scales[None, :]
-    D_delta = omap.D_delta
+    C = C * scales[None, :]
     Q = C.T @ (w_out[:, None] * C)
-    n_act = G.shape[1]
     R = np.eye(n_act) * weights.current / n_act
-    n = A.shape[0]
-    predictor = (A[len(observed):].copy(), B[len(observed):].copy(), b_delta[len(observed):].copy())
+    aw_map = np.vstack([C_f[0], C_f[1] + C_f[2], C_f[3]])
     if oscillator is not None:
         d_scales = np.array([sim.SCALE_STEERING, sim.SCALE_STEERING_RATE])
         Adist = scipy.linalg.expm(oscillator.continuous() * config.dt)
@@ -217,10 +290,11 @@ def design_system(
         A = A_aug
         B = np.vstack([B, np.zeros((2, n_act))])
         C_aug = np.hstack([C, np.zeros((C.shape[0], 2))])
-        C_aug[:, n] = D_delta * sim.SCALE_STEERING
+        C_aug[:, n] = D * sim.SCALE_STEERING
         Q = C_aug.T @ (w_out[:, None] * C_aug)
     Q = (Q + Q.T) / 2  # exactly symmetric for the Riccati solver
-    return A, B, Q, R, {"predictor": predictor, "reduction": (T, T_inv), "invariance": invariance}
+    return A, B, Q, R, {"aw_map": aw_map, "reduction": (T, T_inv),
+                        "invariance": invariance}  # fmt: skip
 
 
 def design_tandem_lqr(
@@ -232,7 +306,7 @@ def design_tandem_lqr(
     """Solve the discrete LQR of :func:`design_system` with :func:`control.dlqr`.
 
     :raises ValueError: if the current weight is zero (the input weight must be positive
-        definite) or the closed loop is not stable.
+        definite), or the closed loop, with or without the filter-state columns, is not stable.
     """
     if weights.current <= 0:
         raise ValueError(f"weight current must be > 0 for an LQR (a positive definite input "
@@ -243,8 +317,18 @@ def design_tandem_lqr(
     if not np.all(np.abs(poles) < 1.0):
         raise ValueError(f"tandem LQR closed loop unstable at {speed:.3f} m/s: |poles| max "
                          f"{np.abs(poles).max():.6f}")  # fmt: skip
-    return TandemLQRDesign(float(speed), A, B, Q, R, K, P, poles, extra["predictor"],
-                           extra["reduction"])  # fmt: skip
+    n_z = len(tsim.observed_states(config))
+    n_f = len(design_filter_names())
+    keep = [k for k in range(A.shape[0]) if not n_z <= k < n_z + n_f]
+    K_applied = K[:, keep]
+    K_embedded = np.zeros_like(K)
+    K_embedded[:, keep] = K_applied
+    applied = np.linalg.eigvals(A - B @ K_embedded)
+    if not np.all(np.abs(applied) < 1.0):
+        raise ValueError(f"tandem LQR without its filter columns unstable at {speed:.3f} m/s: "
+                         f"|poles| max {np.abs(applied).max():.6f}")  # fmt: skip
+    return TandemLQRDesign(float(speed), A, B, Q, R, K, P, poles, K_applied, applied,
+                           extra["aw_map"])  # fmt: skip
 
 
 class TandemLQRPolicy(BasePolicy):
@@ -292,84 +376,32 @@ class TandemLQRPolicy(BasePolicy):
         self.n_observed = len(tsim.observed_states(config))
         self._speed = names.index("speed")
         self._steer = [names.index("delta_f"), names.index("delta_f_rate")]
-        self._aw = [names.index(n) for n in tsim.WEIGHTED_OUTPUTS]
-        filters = _filters()
-        self._C_f = filters.C
-        self._C_f_pinv = np.linalg.pinv(filters.C)
         self._designs = GainSchedule(
             lambda v: design_tandem_lqr(self.config, v, self.weights, self._oscillator), self.name
         )
-        self._memory: dict[str, NDArray] | None = None
 
     def design(self, speed: float) -> TandemLQRDesign:
         """The cached design at the grid point nearest ``speed`` (m/s)."""
         return self._designs.at(speed)
-
-    def reset(self) -> None:
-        """Forget the filter states' estimate (the filters at rest)."""
-        self._memory = None
 
     def prepare(self, observation: np.ndarray) -> None:
         """The design at the episode's speed, built before its first step."""
         obs = np.asarray(observation, dtype=float).reshape(-1)
         self.design(float(obs[self._speed] * self.scales[self._speed]))
 
-    def predict(self, observation: np.ndarray, state: Any = None,
-                episode_start: np.ndarray | None = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]:  # fmt: skip
-        """SB3's interface; rows with ``episode_start`` true restart their filter estimate."""
-        if episode_start is not None and self._memory is not None:
-            starts = np.asarray(episode_start, bool).reshape(-1)
-            if starts.size == self._memory["x_f"].shape[0]:
-                self._memory["x_f"][starts] = 0.0
-                self._memory["fresh"][starts] = True
-        return super().predict(observation, state, episode_start, deterministic)
-
-    def _filter_estimate(self, obs: NDArray, speeds: NDArray) -> NDArray:
-        """The filter states at this step: the last step's prediction, corrected to the observed
-        weighted outputs (rows at an episode's start: from rest, corrected)."""
-        n = obs.shape[0]
-        n_f = self._C_f.shape[1]
-        mem = self._memory
-        if mem is None or mem["x_f"].shape[0] != n:
-            mem = self._memory = {"x_f": np.zeros((n, n_f)), "fresh": np.ones(n, bool),
-                                  "prev": np.zeros((n, self.n_observed + n_f)),
-                                  "u": np.zeros((n, self.action_dim)), "delta": np.zeros(n),
-                                  "speed": speeds.copy()}  # fmt: skip
-        x_f = np.zeros((n, n_f))
-        old = ~mem["fresh"]
-        if old.any():
-            keys = speed_key(mem["speed"])
-            for key in np.unique(keys[old]):
-                rows = old & (keys == key)
-                A_f, B_f, b_f = self.design(float(mem["speed"][rows][0])).predictor
-                x_f[rows] = (mem["prev"][rows] @ A_f.T + mem["u"][rows] @ B_f.T
-                             + np.outer(mem["delta"][rows], b_f))  # fmt: skip
-        aw = obs[:, self._aw] * self.scales[self._aw]
-        return x_f + (aw - x_f @ self._C_f.T) @ self._C_f_pinv.T
-
-    def _design_states(self, obs: NDArray, x_f: NDArray) -> NDArray:
-        return np.hstack([obs[:, : self.n_observed], x_f])
+    def _design_states(self, obs: NDArray) -> NDArray:
+        """The applied gain's coordinates: the scaled observed plant coordinates."""
+        return obs[:, : self.n_observed]
 
     def act(self, observations: np.ndarray) -> np.ndarray:
         speeds = observations[:, self._speed] * self.scales[self._speed]
-        x_f = self._filter_estimate(observations, speeds)
-        s = self._design_states(observations, x_f)
+        s = self._design_states(observations)
         keys = speed_key(speeds)
         u = np.zeros((observations.shape[0], self.action_dim))
         for key in np.unique(keys):
             rows = keys == key
-            u[rows] = -s[rows] @ self.design(float(speeds[rows][0])).K.T
-        u = np.clip(u, -1.0, 1.0)  # the current limit |i| <= i_max (the env clips alike)
-        mem = self._memory
-        assert mem is not None
-        mem["prev"] = s[:, : self.n_observed + x_f.shape[1]].copy()
-        mem["x_f"] = x_f
-        mem["u"] = u.copy()
-        mem["delta"] = observations[:, self._steer[0]] * self.scales[self._steer[0]]
-        mem["speed"] = speeds.copy()
-        mem["fresh"] = np.zeros(observations.shape[0], bool)
-        return u
+            u[rows] = -s[rows] @ self.design(float(speeds[rows][0])).K_applied.T
+        return np.clip(u, -1.0, 1.0)  # the current limit |i| <= i_max (the env clips alike)
 
 
 class TandemLQRFeedforwardPolicy(TandemLQRPolicy):
@@ -394,25 +426,30 @@ class TandemLQRFeedforwardPolicy(TandemLQRPolicy):
         env: Any,
         weights: TandemRewardWeights | None = None,
         oscillator: SteeringOscillator | None = None,
-        **overrides: float | None,
+        *,
+        load_transfer: float | None = None,
+        comfort: float | None = None,
+        suspension: float | None = None,
+        current: float | None = None,
     ) -> None:
         self._oscillator = SteeringOscillator() if oscillator is None else oscillator
         if not isinstance(self._oscillator, SteeringOscillator):
             raise ValueError(f"oscillator must be a SteeringOscillator, got {oscillator!r}")
-        super().__init__(env, weights, **overrides)
+        super().__init__(env, weights, load_transfer=load_transfer, comfort=comfort,
+                         suspension=suspension, current=current)  # fmt: skip
 
     @property
     def oscillator(self) -> SteeringOscillator:
         assert self._oscillator is not None
         return self._oscillator
 
-    def _design_states(self, obs: NDArray, x_f: NDArray) -> NDArray:
-        return np.hstack([obs[:, : self.n_observed], x_f, obs[:, self._steer]])
+    def _design_states(self, obs: NDArray) -> NDArray:
+        return np.hstack([obs[:, : self.n_observed], obs[:, self._steer]])
 
 
 # ---- the mirror -------------------------------------------------------------------------------
 
-_ODD = ("phi", "y_", "psi", "v_lat", "delta_f", "aw_y", "aw_roll", "Wd_y", "We_roll")
+_ODD = ("phi", "y_", "psi", "v_lat", "delta_f", "aw_y", "aw_roll", "Wd_y", "We_roll", "Wk_zodd")
 
 
 def mirror_signs_and_order(names: tuple[str, ...]) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
@@ -434,6 +471,11 @@ def mirror_signs_and_order(names: tuple[str, ...]) -> tuple[NDArray[np.float64],
     return signs, order
 
 
+def _action_mirror(n_actions: int) -> NDArray[np.float64]:
+    """The mirror on the normalised actions as a matrix."""
+    return mirror_action(np.eye(n_actions))
+
+
 def mirror_action(actions: NDArray[np.float64]) -> NDArray[np.float64]:
     """The mirrored normalised actions ``(n, 6)`` (left and right of each axle swapped) or
     ``(n, 3)`` (antisymmetric: the sign changes)."""
@@ -453,6 +495,7 @@ __all__ = [
     "WEIGHT_FIELDS",
     "design_system",
     "design_tandem_lqr",
+    "design_filter_names",
     "design_weights",
     "mirror_action",
     "mirror_signs_and_order",

@@ -80,7 +80,7 @@ ROAD_CLASSES: tuple[str, ...] = ("B", "C")
 #: the current weight w_i of the default LQR designs (tuned by ``tune``); the others are the env's
 DESIGN_CURRENT_WEIGHT = DEFAULT_CURRENT_WEIGHT
 #: the comfort weights w_c (s^4/m^2) of the Pareto sweep
-PARETO_COMFORT_WEIGHTS: tuple[float, ...] = (0.0, 0.005, 0.02, 0.05, 0.2, 1.0)
+PARETO_COMFORT_WEIGHTS: tuple[float, ...] = (0.0, 0.002, 0.005, 0.01, 0.02, 0.05, 0.2)
 TUNING_CURRENT_WEIGHTS: tuple[float, ...] = (0.01, 0.1, 1.0, 3.0, 10.0, 30.0, 100.0)
 #: the per-policy metrics of :func:`summarise`
 METRICS: tuple[str, ...] = ("peak_R", "a_v", "relief_steps", "stop_steps", "rollovers",

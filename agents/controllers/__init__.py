@@ -7,7 +7,10 @@
 * :mod:`~agents.controllers.lqr_preview`: the optimal preview LQR;
 * :mod:`~agents.controllers.mpc`: receding-horizon MPC on OSQP, causal and with preview;
 * :mod:`~agents.controllers.passive`: the truck without actuators (no controller);
-* :mod:`~agents.controllers.registry`: the baselines by name (:func:`make_baseline`).
+* :mod:`~agents.controllers.tandem_lqr`: LQR and LQR-FF for ``TruckRollTandem-v0``, designed on
+  the tandem plant, their rollover and comfort weights exposed;
+* :mod:`~agents.controllers.registry`: the baselines by name (:func:`make_baseline`; the tandem
+  env's in ``TANDEM_BASELINES``, :func:`make_tandem_baseline`).
 
 A new controller is one module here and one entry in the registry. Controllers import only
 ``truckroll_env`` and each other: no bound, no learning, no evaluation; their tuning sweeps live

@@ -90,7 +90,7 @@ from truckroll_env.tandem.reward import TandemRewardWeights
 #: LQRs saturate the valves, open the relief valves, meet the stops and lift a wheel in four of six
 #: cases; the rule (as the two-axle LQR's): the largest mean return among the weights that never
 #: press a bump stop, on the suite's cases at training seeds (``python -m agents.evaluation.tandem
-#: tune``, docs/tandem.md s.10): 3 for both (LQR 438.0, LQR-FF 539.6)
+#: tune``, docs/tandem.md s.10): 3 for both (LQR 439.4, LQR-FF 541.0)
 DEFAULT_CURRENT_WEIGHT = 3.0
 #: the weights a sweep sets by keyword (:class:`TandemRewardWeights` fields)
 WEIGHT_FIELDS: tuple[str, ...] = ("load_transfer", "comfort", "suspension", "current")

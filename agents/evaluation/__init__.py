@@ -8,6 +8,9 @@
 * :mod:`~agents.evaluation.seeds`: results over seeds, with bootstrap intervals;
 * :mod:`~agents.evaluation.watch`: policies side by side as a GIF, an MP4 or a window
   (``python -m agents.evaluation.watch``);
+* :mod:`~agents.evaluation.tandem`: ``TruckRollTandem-v0``'s baselines on its own fixed suite
+  (seeds 11 000 and up) and the rollover-comfort Pareto front of its linear controllers
+  (``python -m agents.evaluation.tandem {suite,pareto,tune}``);
 * :mod:`~agents.evaluation.baselines`: the baselines' tuning sweeps and measurements
   (``python -m agents.evaluation.baselines``).
 

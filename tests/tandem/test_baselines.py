@@ -114,10 +114,12 @@ def test_mirrored_observations_give_mirrored_currents(env: gym.Env,
     rng = np.random.default_rng(3)
     obs = rng.normal(0, 0.05, (40, len(names)))
     obs[:, names.index("speed")] = 0.8
-    for policy in (ff, TandemLQRPolicy(env)):
+    antisymmetric = gym.make("TruckRollTandem-v0", action_mode="antisymmetric")
+    for policy in (ff, TandemLQRPolicy(env), TandemLQRFeedforwardPolicy(antisymmetric)):
         a = np.asarray(policy.predict(obs)[0], dtype=float)
         b = np.asarray(policy.predict(signs * obs[:, order])[0], dtype=float)
-        assert np.abs(a).max() > 0.05 and np.abs(a).max() < 1  # something to mirror, unclipped
+        assert 0.05 < np.abs(a).max() < 1  # something to mirror, unclipped
+        assert a.shape[1] == policy.action_dim
         assert np.abs(b - mirror_action(a)).max() < 1e-6  # float32 actions
     # the gains themselves: K M_s = M_a K on the design coordinates, applied and full (measured
     # 1.2e-8 of the largest entry: the exponential's round-off through the Riccati solution)

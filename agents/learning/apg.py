@@ -28,8 +28,9 @@ never the suite's seeds, nor the sweep's validation seeds) is the batch mean of
 Adam on the full backpropagation through time, the learning rate annealed geometrically, the
 gradient norm clipped. Every ``eval_freq`` environment steps the policy runs on ``eval_episodes``
 validation episodes (the torch rollout, without gradients); ``best_model.zip`` is the model of the
-lowest validation peak among the evaluations with no relief step and no stop contact (else the
-lowest peak), the final one the last. TensorBoard logs the loss, its terms, the training and
+lowest validation peak among the evaluations with no relief step and no stop contact in the
+episodes the truck survives (:func:`inside_the_physics`; else the lowest peak), the final one the
+last. TensorBoard logs the loss, its terms, the training and
 validation peaks, relief and contact; ``evaluations.npz`` the validation peaks.
 """
 
@@ -217,6 +218,16 @@ def episode_loss(terms: dict[str, torch.Tensor], config: EnvConfig, settings: AP
     return loss, {k: float(v.detach()) for k, v in parts.items()}
 
 
+def inside_the_physics(result: Mapping[str, torch.Tensor]) -> bool:
+    """Whether validation episodes (:func:`run_episodes`' result) stayed inside the physics: no
+    relief valve opened and no bump stop touched in any episode the truck survived. An episode
+    that lifts a wheel has failed by its peak already (``|R| >= 1``); the relief steps of its
+    last moments, where every policy tried loses the truck, would otherwise disqualify every
+    model of a run and keep its first evaluation's as the best."""
+    survived = result["episode_peak"] < 1.0
+    return not bool(((result["relief_steps"] + result["contact_steps"]) * survived).any())
+
+
 def run_episodes(policy: Any, config: EnvConfig, episodes: list, tables: StepTables,
                  grad: bool, steps: int | None = None) -> dict[str, torch.Tensor]:  # fmt: skip
     """Roll ``policy`` through ``episodes`` (torch); the histories ``(steps, N)`` with the
@@ -332,7 +343,7 @@ def train_apg(spec: Any) -> Any:
         log.append((steps, peak, relief, contact))
         for name, value in (("peak", peak), ("relief_steps", relief), ("contact_steps", contact)):
             writer.add_scalar(f"validation/{name}", value, steps)
-        inside = relief == 0 and contact == 0
+        inside = inside_the_physics(result)
         if (not inside, peak) < (not best[1], best[0]) or not math.isfinite(best[0]):
             best = (peak, inside)
             model.num_timesteps = steps

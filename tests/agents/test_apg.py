@@ -19,6 +19,7 @@ from agents.learning.apg import (
     ResidualActor,
     TorchLQRFeedforward,
     episode_loss,
+    inside_the_physics,
     run_episodes,
 )
 from agents.learning.checkpoint import CheckpointPolicy, load_for_training
@@ -83,6 +84,17 @@ def test_the_residual_is_odd_and_nothing_at_rest(actor: ResidualActor) -> None:
     rest = torch.zeros_like(obs)
     rest[:, SPEED_OBS_INDEX] = obs[:, SPEED_OBS_INDEX]
     assert torch.all(actor(rest) == 0)
+
+
+def test_inside_the_physics_forgives_only_the_episodes_that_roll_over() -> None:
+    def result(peaks: list[float], relief: list[int], contact: list[int]) -> dict:
+        return {"episode_peak": torch.tensor(peaks, dtype=torch.float64),
+                "relief_steps": torch.tensor(relief), "contact_steps": torch.tensor(contact)}  # fmt: skip
+
+    assert inside_the_physics(result([0.7, 0.8], [0, 0], [0, 0]))
+    assert inside_the_physics(result([0.7, 1.002], [0, 2], [0, 5]))  # the lost truck's last steps
+    assert not inside_the_physics(result([0.7, 0.999], [0, 1], [0, 0]))
+    assert not inside_the_physics(result([0.7, 1.002], [0, 0], [3, 0]))
 
 
 def test_a_gradient_step_descends(env) -> None:

@@ -271,6 +271,8 @@ class CheckpointPolicy(BasePolicy):
         except ValueError as exc:
             raise ValueError(f"{exc} (env arguments {self.env_kwargs})") from None
         self.model = load_model(self.files, env, device, trusted)
+        #: the deterministic actor in numpy where the network allows it (:func:`numpy_actor`)
+        self.fast_actor = numpy_actor(self.model) if device == "cpu" else None
         self.stats = stats_for(self.files, trusted)
         residual = (self.files.config.get("hyperparams") or {}).get("residual")
         self.base: BasePolicy | None = None
@@ -296,11 +298,67 @@ class CheckpointPolicy(BasePolicy):
     def act(self, observations: np.ndarray) -> np.ndarray:
         obs = observations.astype(np.float32)
         model_obs = self.stats.normalize_obs(obs) if self.stats is not None else obs
-        action, _ = self.model.predict(model_obs, deterministic=True)
+        if self.fast_actor is not None:
+            action = self.fast_actor(model_obs)
+        else:
+            action, _ = self.model.predict(model_obs, deterministic=True)
         if self.base is None:
             return action
         base_action, _ = self.base.predict(observations)
         return combine(base_action, action, self.scale)
+
+
+class _NumpyMLP:
+    """A Gaussian actor's mean in float32 numpy, clipped to the action box as SB3's predict."""
+
+    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray, Any]], low: np.ndarray,
+                 high: np.ndarray) -> None:  # fmt: skip
+        self.layers, self.low, self.high = layers, low, high
+
+    def __call__(self, observations: np.ndarray) -> np.ndarray:
+        x = np.asarray(observations, dtype=np.float32).reshape(-1, self.layers[0][0].shape[0])
+        for weight, bias, activation in self.layers:
+            x = x @ weight + bias
+            if activation is not None:
+                x = activation(x)
+        return np.clip(x, self.low, self.high)
+
+
+def numpy_actor(model: BaseAlgorithm) -> _NumpyMLP | None:
+    """The deterministic action of an on-policy ``MlpPolicy`` (PPO, A2C: a diagonal Gaussian on a
+    box, the flatten extractor, tanh or ReLU layers) as a float32 numpy function, or ``None``
+    for any other policy. It is SB3's ``predict(obs, deterministic=True)`` to float32 round-off
+    (a test), without the torch call overhead of a batch of one: a step in microseconds, not a
+    millisecond, which is what a controller on a truck's 20 ms period can afford."""
+    import torch
+    from gymnasium import spaces
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    policy = getattr(model, "policy", None)
+    if not (isinstance(policy, ActorCriticPolicy)
+            and isinstance(policy.action_space, spaces.Box)
+            and isinstance(policy.observation_space, spaces.Box)
+            and len(policy.observation_space.shape) == 1
+            and isinstance(policy.action_dist, DiagGaussianDistribution)
+            and isinstance(policy.pi_features_extractor, FlattenExtractor)
+            and not policy.squash_output):  # fmt: skip
+        return None
+    activations = {torch.nn.Tanh: np.tanh, torch.nn.ReLU: lambda x: np.maximum(x, 0.0)}
+    layers: list[tuple[np.ndarray, np.ndarray, Any]] = []
+    for module in [*policy.mlp_extractor.policy_net, policy.action_net]:
+        if isinstance(module, torch.nn.Linear):
+            weight = module.weight.detach().cpu().numpy().astype(np.float32).T.copy()
+            bias = (module.bias.detach().cpu().numpy().astype(np.float32) if module.bias is not None
+                    else np.zeros(weight.shape[1], dtype=np.float32))  # fmt: skip
+            layers.append((weight, bias, None))
+        elif type(module) in activations and layers and layers[-1][2] is None:
+            layers[-1] = (*layers[-1][:2], activations[type(module)])
+        else:
+            return None
+    space = policy.action_space
+    return _NumpyMLP(layers, space.low.astype(np.float32), space.high.astype(np.float32))
 
 
 @dataclass(frozen=True)

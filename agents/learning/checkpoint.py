@@ -54,6 +54,11 @@ from agents.learning.run_folder import (
 #: peak; the suite's metric does not depend on the reward); the rest (the plant) must match
 INTERFACE_KWARGS = ("action_mode", "observation", "sensor_noise", "steering_preview",
                     "steering_history", "reward")  # fmt: skip
+#: plant arguments a checkpoint may be evaluated under although trained with another value: the
+#: valve's flow law and its resolution, a transfer test of model error (a policy trained on the
+#: seed paper's linearised valve run on the orifice law it linearises), as the linear controllers
+#: and the MPC designed on the linear model are run on either law
+TRANSFER_KWARGS = ("valve_flow", "valve_substeps")
 
 #: the rollout's running state in a zip: ``None``, which the next ``learn`` resets (the episode
 #: info windows start empty after a resume: only the ``rollout/ep_*`` logs see it)
@@ -229,7 +234,8 @@ class CheckpointPolicy(BasePolicy):
     :param path: a run folder or a model ``.zip``.
     :param device: torch device for the network.
     :param env_kwargs: the evaluation env's plant arguments; a checkpoint trained on another plant
-        (another ``dt``, variant, ...) is refused.
+        (another ``dt``, variant, ...) is refused, but for the valve's flow law and resolution
+        (:data:`TRANSFER_KWARGS`: a transfer test).
     :param trusted: also read what only a pickle can hold (old ``.pkl`` statistics, zip fields
         that cannot be rebuilt): only for files from a trusted source, since a pickle can run code.
     :param model: of a run folder, ``"best"`` (``best_model.zip``) or ``"final"`` (the model at
@@ -252,7 +258,7 @@ class CheckpointPolicy(BasePolicy):
         suite_kwargs = dict(env_kwargs or {})
         defaults = _env_defaults()
         for key in sorted(set(trained_kwargs) | set(suite_kwargs)):
-            if key in INTERFACE_KWARGS or key == "randomize":
+            if key in INTERFACE_KWARGS or key in TRANSFER_KWARGS or key == "randomize":
                 continue
             trained = trained_kwargs.get(key, defaults.get(key))
             evaluated = suite_kwargs.get(key, defaults.get(key))

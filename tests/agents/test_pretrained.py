@@ -35,6 +35,13 @@ def test_a_shipped_policy_scores_its_figure_inside_the_physics(track: str) -> No
     assert np.isfinite(row["rms_current_rate_mA_s"])
 
 
+def test_a_shipped_policy_transfers_to_the_orifice_valve_but_not_to_another_plant() -> None:
+    policy = CheckpointPolicy(PRETRAINED / "causal", env_kwargs={"valve_flow": "orifice"})
+    assert policy.env_kwargs["valve_flow"] == "orifice"  # a transfer test of the valve model
+    with pytest.raises(ValueError, match="trained with dt=0.02, the evaluation runs dt=0.05"):
+        CheckpointPolicy(PRETRAINED / "causal", env_kwargs={"dt": 0.05})
+
+
 @pytest.mark.parametrize("activation", ["tanh", "relu"])
 def test_the_numpy_actor_is_sb3s_deterministic_predict(activation: str) -> None:
     import gymnasium as gym

@@ -37,7 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="train.py", description=__doc__.splitlines()[0])
     p.add_argument("--algo", default="sac", choices=[*ALGOS, *LEARNERS],
                    help="RL algorithm (SB3, sb3-contrib), or apg: analytic policy gradients "
-                        "through the simulator (agents.learning.apg)")  # fmt: skip
+                        "through the simulator (agents.learning.apg), or bc | dagger: imitation "
+                        "of the MPC (agents.learning.imitation)")  # fmt: skip
     p.add_argument("--env", default="TruckRoll-v0", help="environment id")
     p.add_argument("-n", "--n-timesteps", type=positive_int, default=None,
                    help="overrides the yml budget (resuming: this many more steps)")  # fmt: skip

@@ -39,7 +39,11 @@ ALGOS: dict[str, type[BaseAlgorithm]] = {
 
 #: learners of this project that are not SB3 algorithms, and the SB3 algorithm whose model each
 #: saves (so that loading, evaluating and fine-tuning treat their runs as that algorithm's)
-LEARNERS: dict[str, str] = {"apg": "ppo"}  # analytic policy gradients: agents.learning.apg
+LEARNERS: dict[str, str] = {
+    "apg": "ppo",  # analytic policy gradients: agents.learning.apg
+    "bc": "ppo",  # behaviour cloning of the MPC: agents.learning.imitation
+    "dagger": "ppo",  # DAgger on the MPC: agents.learning.imitation
+}
 
 # keys of a hyperparameter block that configure the run, not the algorithm
 RUN_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "residual", "env_kwargs",

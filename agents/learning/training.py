@@ -232,10 +232,14 @@ def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
         ends the training there (as SB3's ``StopTrainingOnNoModelImprovement`` does), and the run is
         saved as after a full budget.
     """
-    if spec.algo in LEARNERS:  # a learner of this project (analytic policy gradients)
+    if spec.algo == "apg":  # the learners of this project: analytic policy gradients
         from agents.learning.apg import train_apg
 
         return train_apg(spec)
+    if spec.algo in LEARNERS:  # imitation of the MPC: behaviour cloning, DAgger
+        from agents.learning.imitation import train_imitation
+
+        return train_imitation(spec)
     torch.set_num_threads(max(spec.threads, 1))
     params = load_hyperparams(spec.algo, spec.env_id, spec.conf_file, spec.hyperparams)
     if spec.trained_agent:

@@ -35,11 +35,13 @@ labelled environment steps) is split evenly over the ``1 + dagger_iterations`` r
   teach it).
 
 The run is saved as that PPO model: ``python -m agents.evaluation RUN``, ``agents.evaluation.watch``
-and ``train.py --algo ppo -i RUN`` take it as any run. After every round the policy runs on
-``eval_episodes`` validation episodes (torch, as apg's); ``best_model.zip`` is the model of the
-lowest validation peak among the rounds with no relief step and no stop contact (else the lowest
-peak). TensorBoard logs the fits' losses, the data set, the rollouts' peaks and the validation;
-``evaluations.npz`` the validation peaks.
+and ``train.py --algo ppo -i RUN`` take it as any run. After a round's fit, once ``eval_freq``
+labelled steps have passed since the last evaluation, and after the last round, the policy runs
+on ``eval_episodes`` validation episodes (torch, as apg's); ``best_model.zip`` is the model of the
+lowest validation peak among the evaluations with no relief step and no stop contact (else the
+lowest peak). TensorBoard logs the fits' losses, the data set, the rollouts' peaks and the
+validation; ``evaluations.npz`` the validation peaks and the imitation error on the expert's own
+validation states.
 """
 
 from __future__ import annotations
@@ -411,9 +413,10 @@ def train_imitation(spec: Any) -> Any:
     folder's path.
 
     :param spec: the run (:class:`agents.learning.training.RunSpec`): its ``n_timesteps``
-        (labelled environment steps, split evenly over the rounds), seed, evaluation (after every
-        round when ``eval_freq`` and ``eval_episodes`` are not 0: ``eval_episodes`` validation
-        episodes), folders, hyperparameters and env arguments.
+        (labelled environment steps, split evenly over the rounds), seed, evaluation
+        (``eval_episodes`` validation episodes after a round's fit, once ``eval_freq`` labelled
+        steps have passed since the last evaluation, and after the last round; never with either
+        0), folders, hyperparameters and env arguments.
     """
     from agents.evaluation.evaluate import QUICK_BASELINES, evaluate_paths, progress_wanted
     from agents.learning.checkpoint import plant_kwargs
@@ -502,6 +505,7 @@ def train_imitation(spec: Any) -> Any:
         bar = tqdm(total=rounds * per_round)
     t0 = time.perf_counter()
     best, log, interrupted, labelled, done_rounds = (math.inf, False), [], False, 0, 0
+    evaluated_at = 0  # the labelled steps at the last evaluation
     data = Dataset()
     base = actor.base if scale is not None else None
     holdout: Rollouts | None = None
@@ -570,8 +574,9 @@ def train_imitation(spec: Any) -> Any:
                 if spec.verbose:
                     print(f"round {round_}: beta {beta:.3f}, {len(data)} samples, fit loss "
                           f"{loss:.2e}, rollout peak {np.concatenate(peaks).mean():.4f}", flush=True)
-                if evaluating:
+                if evaluating and (labelled - evaluated_at >= spec.eval_freq or round_ == rounds - 1):
                     evaluate(round_)
+                    evaluated_at = labelled
     except KeyboardInterrupt:
         interrupted = True
         if bar is not None:

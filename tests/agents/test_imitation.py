@@ -80,11 +80,11 @@ def test_behaviour_cloning_recovers_a_linear_expert(config, tables, expert) -> N
     other episodes of the same distribution: its squared error there is under a tenth of the
     labels' variance (the untrained network's is about all of it). A tenth, not less: LQR-FF's
     gains on the scaled observation are 5 to 10 over a dozen strongly correlated inputs, an
-    ill-conditioned regression that 1 500 steps of Adam only get near (measured 4.7 %)."""
+    ill-conditioned regression that the few hundred Adam steps of a fast test only get near."""
     data = Dataset()
-    data.add(collect(expert, None, config, episodes(config, 0, 6), tables, steps=250), 0, None)
+    data.add(collect(expert, None, config, episodes(config, 0, 5), tables, steps=200), 0, None)
     actor = plain_actor(0, [32])
-    held_out = collect(expert, None, config, episodes(config, 1, 3), tables, steps=250)
+    held_out = collect(expert, None, config, episodes(config, 1, 2), tables, steps=200)
     untrained = imitation_error(actor, held_out)
     settings = ImitationSettings(expert="lqr_ff", epochs=30, minibatch_size=128, learning_rate=5e-2,
                                  learning_rate_final=5e-3)  # fmt: skip

@@ -120,3 +120,7 @@ def test_bad_input_is_refused() -> None:
     batch = DifferentiableBatch(config, episodes(config))
     with pytest.raises(ValueError, match=r"actions must have shape \(5, 4\), got \(5, 2\)"):
         batch.step(torch.zeros((N, 2)))
+    bad = torch.zeros((N, 4))
+    bad[3, 1] = float("nan")
+    with pytest.raises(ValueError, match=r"actions must be finite; the rows of trucks \[3\] are not"):
+        batch.step(bad)

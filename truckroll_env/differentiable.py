@@ -149,6 +149,10 @@ class DifferentiableBatch:
         if actions.shape != (self.num_envs, self.config.n_actions):
             raise ValueError(f"actions must have shape {(self.num_envs, self.config.n_actions)}, "
                              f"got {tuple(actions.shape)}")  # fmt: skip
+        finite = torch.isfinite(actions.detach()).all(1)
+        if not bool(finite.all()):  # as the env: NaN is no action (and would spread to the state)
+            rows = torch.nonzero(~finite).flatten().tolist()
+            raise ValueError(f"actions must be finite; the rows of trucks {rows} are not")
         k = self.step_count
         if k + 1 >= self._steering.shape[1]:
             raise ValueError(f"the episodes' steering ends at step {self._steering.shape[1] - 1}")

@@ -333,6 +333,7 @@ def train_apg(spec: Any) -> Any:
         bar = tqdm(total=iterations * steps_per_batch)
     eval_every = max(1, round(spec.eval_freq / steps_per_batch)) if spec.eval_freq else 0
     best, log, t0, interrupted = (math.inf, False), [], time.perf_counter(), False
+    skipped = 0  # batches whose gradient was not finite
 
     def evaluate(iteration: int) -> None:
         nonlocal best
@@ -368,8 +369,15 @@ def train_apg(spec: Any) -> Any:
                 optimiser.zero_grad()
                 loss.backward()
                 norm = torch.nn.utils.clip_grad_norm_(actor.parameters, settings.max_grad_norm)
-                optimiser.step()
                 steps = (iteration + 1) * steps_per_batch
+                if torch.isfinite(loss) and torch.isfinite(norm):
+                    optimiser.step()
+                else:  # a non-finite gradient would make every weight NaN: the batch is dropped
+                    skipped += 1
+                    writer.add_scalar("train/skipped_batches", skipped, steps)
+                    print(f"steps {steps}: the batch's loss or gradient is not finite; "
+                          "skipped", file=sys.stderr)  # fmt: skip
+                    continue
                 writer.add_scalar("train/loss", loss.item(), steps)
                 for name, value in parts.items():
                     writer.add_scalar(f"train/{name}", value, steps)

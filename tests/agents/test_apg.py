@@ -156,6 +156,24 @@ def test_a_run_is_a_ppo_run_folder(tmp_path: Path) -> None:
         load_for_training(run, "sac", venv, "cpu", None)
 
 
+def test_a_batch_with_a_non_finite_gradient_is_dropped(tmp_path: Path, monkeypatch, capsys) -> None:
+    import agents.learning.apg as apg
+
+    def nan_loss(terms, config, settings, tau):
+        loss, parts = episode_loss(terms, config, settings, tau)
+        return loss * float("nan"), parts
+
+    monkeypatch.setattr(apg, "episode_loss", nan_loss)
+    plant = {"speed_range_kmh": SPEEDS}
+    spec = RunSpec(algo="apg", n_timesteps=2500, seed=0, log_folder=str(tmp_path), eval_freq=0,
+                   final_evaluation=False, verbose=0,
+                   hyperparams={"batch_episodes": 2, "net_arch": [8]}, env_kwargs=plant)  # fmt: skip
+    run = train(spec)
+    assert capsys.readouterr().err.count("is not finite; skipped") == 2
+    weights = PPO.load(run / "best_model.zip", device="cpu").policy.action_net.weight
+    assert bool(torch.isfinite(weights).all())  # never stepped: the initial, finite weights
+
+
 def test_ppo_fine_tunes_an_apg_run_on_its_own_stack(tmp_path: Path) -> None:
     """``train.py --algo ppo -i APG_RUN``: the new run keeps the APG policy's residual (LQR-FF,
     scale 2), its raw observations and its action layout, whatever ppo.yml says; with

@@ -211,3 +211,24 @@ def test_a_held_pressure_keeps_the_body_feeling_the_setting() -> None:
     # pressures' rates feed no other state's equation through E: a held pressure changes none
     np.testing.assert_allclose(held_rates[others], free_rates[others], rtol=1e-10,
                                atol=1e-10 * np.abs(free_rates[others]).max())  # fmt: skip
+
+
+def test_a_relief_mode_is_which_valves_are_open_not_at_which_side() -> None:
+    """A held pressure's equation is dP' = 0 at +P_s and at -P_s alike: one mode for both."""
+    from truckroll_env.dynamics import StepTables
+    from truckroll_env.hydraulics import mode_transitions
+
+    config = EnvConfig()
+    core = TruckBatch(config, 1)
+    core.reset(rngs=[np.random.default_rng(0)])
+    tables = StepTables(config)
+    entry = tables.entry(core.episodes[0].plant, (0, 0))
+    held = np.array([[1, 0, -1, 0], [-1, 0, 1, 0], [-1, 0, -1, 0], [0, 1, 0, 0]], dtype=float)
+    modes = tables.modes.lookup(np.full(4, entry), held)
+    assert modes[0] == modes[1] == modes[2] != modes[3] and len(tables.modes) == 2
+    # the hashable-key path agrees with the integer gather
+    assert tables.modes.lookup([entry] * 4, held).tolist() == modes.tolist()
+    model, offset, dt = tables._mode_source(entry)
+    plus = mode_transitions(model, (1, 0, 1, 0), offset, dt / 4)
+    minus = mode_transitions(model, (-1, 0, -1, 0), offset, dt / 4)
+    assert all(np.array_equal(a, b) for a, b in zip(plus, minus, strict=True))

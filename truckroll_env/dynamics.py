@@ -461,13 +461,15 @@ def finish_step(xp: Any, z: Any, out: Any, entries: Callable[[np.ndarray], np.nd
     mine = entries(picked)
     shut = np.zeros((picked.size, n_act))
     modes = tables.modes
-    free = modes.lookup(mine.tolist(), shut)
+    free = modes.lookup(mine, shut)
     _, D = modes.stacked(xp, z)
     held = held_at_start(xp, x0, v0, D[as_array(xp, free, z) if xp is not np else free],
                          layout.P_s, layout.pressure_index)  # fmt: skip
     excess = (lambda x: flow_excess(xp, x, layout)) if layout.valve_flow == "orifice" else None
-    x1, _, opened = advance(xp, x0, v, held, lambda h: modes.lookup(mine.tolist(), h), modes,
-                            layout.P_s, excess)  # fmt: skip
+    def mode_of(h: Any, trucks: np.ndarray | None = None) -> np.ndarray:
+        return modes.lookup(mine if trucks is None else mine[trucks], h)
+
+    x1, _, opened = advance(xp, x0, v, held, mode_of, modes, layout.P_s, excess)
     if layout.road_paths:
         x1 = x1[:, :n]
     F, W = tables.stacked(xp, z)

@@ -132,12 +132,22 @@ class ModeTables:
         fit[1:] = self.levels - np.floor(np.log2(np.arange(1, units + 1))).astype(np.int64)
         self.fit_level = fit
         self.piece = (2 ** (self.levels - np.arange(self.levels + 1))).astype(np.int64)
+        # the modes of integer plant keys by which valves are open (a binary code), -1 where not
+        # built: a batch's lookup is one gather, not a dictionary probe per truck
+        self._codes = 2 ** np.arange(n_act, dtype=np.int64)
+        self._dense = np.full((0, 2**n_act), -1, dtype=np.int64)
 
     def __len__(self) -> int:
         return self._n
 
     def index(self, plant_key: Hashable, held: tuple[int, ...]) -> int:
-        """The mode index of a plant-and-contact key with relief pattern ``held``."""
+        """The mode index of a plant-and-contact key with relief pattern ``held``.
+
+        A mode is which valves are open, not at which side: a held pressure's equation is
+        ``dP' = 0`` at either setting (:func:`mode_transitions` reads ``held`` only as open or
+        shut), so the patterns that differ in sides share one mode (16 of the 81 for four
+        actuators: the tables hold five times fewer)."""
+        held = tuple(1 if h else 0 for h in held)
         key = (plant_key, held)
         found = self._index.get(key)
         if found is None:
@@ -171,12 +181,31 @@ class ModeTables:
         self._copies[key] = (T, D, size)
         return T[:n], D[:n]
 
-    def lookup(self, plant_keys: list[Hashable], held: Any) -> np.ndarray:
+    def lookup(self, plant_keys: list[Hashable] | np.ndarray, held: Any) -> np.ndarray:
         """The mode index of each truck (numpy ints), from its key (a plant in a contact mode)
-        and the relief pattern of its row of ``held`` (``(n, 4)``, -1, 0 or +1)."""
+        and the relief pattern of its row of ``held`` (``(n, n_act)``, -1, 0 or +1).
+
+        :param plant_keys: hashable keys, or a numpy array of non-negative integer keys (the
+            :class:`~truckroll_env.dynamics.StepTables` entries): looked up as one gather.
+        """
         patterns = np.asarray(to_numpy(held), dtype=np.int64)
-        return np.array([self.index(k, tuple(p)) for k, p in zip(plant_keys, patterns.tolist(),
-                                                                  strict=True)], dtype=np.int64)  # fmt: skip
+        if not isinstance(plant_keys, np.ndarray):
+            return np.array([self.index(k, tuple(p)) for k, p in zip(plant_keys, patterns.tolist(),
+                                                                      strict=True)], dtype=np.int64)  # fmt: skip
+        keys = plant_keys.astype(np.int64, copy=False)
+        codes = (patterns != 0) @ self._codes
+        if keys.size and int(keys.max()) >= self._dense.shape[0]:
+            grown = np.full((max(2 * self._dense.shape[0], int(keys.max()) + 1), self._dense.shape[1]),
+                            -1, dtype=np.int64)  # fmt: skip
+            grown[: self._dense.shape[0]] = self._dense
+            self._dense = grown
+        found = self._dense[keys, codes]
+        for j in np.flatnonzero(found < 0).tolist():  # modes met for the first time: built
+            k, c = int(keys[j]), int(codes[j])
+            if self._dense[k, c] < 0:
+                self._dense[k, c] = self.index(k, tuple(patterns[j].tolist()))
+            found[j] = self._dense[k, c]
+        return found
 
 
 def _pressure_columns(xp: Any, like: Any, pressure_index: np.ndarray) -> Any:
@@ -219,7 +248,8 @@ def advance(
     :param held: ``(n, n_act)`` the relief valves open at the start, -1, 0 or +1 (floats:
         :func:`held_at_start`).
     :param modes: ``modes(held) -> (n,)`` numpy ints, each truck's mode index
-        (:meth:`ModeTables.lookup` with its plant and contact key).
+        (:meth:`ModeTables.lookup` with its plant and contact key); ``modes(held_rows, rows)``
+        the same for the trucks ``rows`` only (numpy indices; the numpy path asks so).
     :param tables: the modes' transitions.
     :param P_s: the relief setting (Pa).
     :param excess: the flow law's extra inflow, ``excess(x) -> (n, n_act)`` (m^3/s), for the
@@ -227,8 +257,10 @@ def advance(
     :return: the states at the step's end, the valves open then, and ``(n,)`` bools: a relief
         valve was open at some instant of the step.
     """
+    if xp is np:
+        return _advance_numpy(x, v, held, modes, tables, P_s, excess)
     ints = np.zeros(x.shape[0], dtype=np.int64)
-    zero_int = ints if xp is np else as_array(xp, ints, x)
+    zero_int = as_array(xp, ints, x)
     fit, piece = (tables.fit_level, tables.piece) if xp is np else (
         as_array(xp, tables.fit_level, x), as_array(xp, tables.piece, x))  # fmt: skip
     pressure_index, inflow = tables.pressure_index, tables.inflow
@@ -279,6 +311,69 @@ def advance(
                 T, D = tables.stacked(xp, x)
         if excess is not None:
             v = _with_inflow(xp, v, 0.0 * held, inflow)
+    return x, held, relieved
+
+
+def _advance_numpy(x: np.ndarray, v: Any, held: np.ndarray, modes: Callable[..., np.ndarray],
+                   tables: ModeTables, P_s: float,
+                   excess: Callable[[Any], Any] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """:func:`advance` in numpy on the trucks still searching an event only: the same arithmetic,
+    row by row (each row's products and comparisons are those of the batched form), but a
+    sub-step's later pieces cost only the trucks whose first piece met an event, and a mode
+    switch looks up only the trucks that switched (``modes(held, rows)``)."""
+    x, held = np.array(x, dtype=float), np.array(held, dtype=float)
+    n = x.shape[0]
+    fit, piece, finest = tables.fit_level, tables.piece, tables.levels
+    pressure_index, inflow = tables.pressure_index, tables.inflow
+    to_state = _pressure_columns(np, x, pressure_index)
+    relieved = (held != 0).any(1)
+    mode = np.array(modes(held), dtype=np.int64)
+    T, D = tables.stacked(np)
+    units = 2**tables.levels
+    per_substep = v if isinstance(v, (list, tuple)) else None
+    every = np.arange(n)
+    for s in range(tables.substeps):
+        if per_substep is not None:
+            v = per_substep[s]
+        if excess is not None:  # Heun: the orifice law's inflow at the start and predicted end
+            q0 = np.where(held == 0, excess(x), 0.0 * held)
+            predicted = _product(np, x, _with_inflow(np, v, q0, inflow), T[mode, 0])
+            q = 0.5 * (q0 + np.where(held == 0, excess(predicted), 0.0 * held))
+            v = _with_inflow(np, v, q, inflow)
+        remaining = np.full(n, units, dtype=np.int64)
+        cap = np.zeros(n, dtype=np.int64)
+        rows = every
+        while rows.size:
+            xr, vr, hr, mr = x[rows], v[rows], held[rows], mode[rows]
+            level = np.maximum(cap[rows], fit[remaining[rows]])
+            x_try = _product(np, xr, vr, T[mr, level])
+            held_state = hr @ to_state  # a held pressure is exactly +-P_s
+            x_try = np.where(held_state != 0, held_state * P_s, x_try)
+            p = x_try[:, pressure_index]
+            rate = _product(np, x_try, vr, D[mr])
+            opens = (hr == 0) & (np.abs(p) > P_s)
+            shuts = (hr != 0) & (hr * rate < 0)
+            event = (opens | shuts).any(1)
+            at_finest = level == finest
+            accept = ~event | at_finest
+            x[rows[accept]] = x_try[accept]
+            remaining[rows] -= np.where(accept, piece[level], 0)
+            switch = event & at_finest  # the event lies in this finest piece: the mode switches
+            cap[rows] = np.where(event & ~at_finest, level + 1, np.where(switch, 0, cap[rows]))
+            if switch.any():
+                k = np.flatnonzero(switch)
+                switched = rows[k]
+                opening, side = opens[k], np.sign(p[k])
+                held[switched] = np.where(opening, side, np.where(shuts[k], 0.0, hr[k]))
+                # the opening pressure is set at the setting (it passed it within 2**-levels)
+                limit = np.where(opening, side, 0.0) @ to_state
+                x[switched] = np.where(limit != 0, limit * P_s, x[switched])
+                relieved[switched] |= opening.any(1)
+                mode[switched] = modes(held[switched], switched)
+                T, D = tables.stacked(np)
+            rows = rows[remaining[rows] > 0]
+        if excess is not None:
+            v = _with_inflow(np, v, 0.0 * held, inflow)
     return x, held, relieved
 
 

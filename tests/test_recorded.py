@@ -107,8 +107,12 @@ def test_recorded_two_axle_episodes_are_unchanged() -> None:
         if exact:
             assert np.array_equal(value, ref), f"{key}: not bit for bit ({fingerprint()})"
         else:  # pragma: no cover - another machine's BLAS
-            scale = np.abs(ref).max(axis=0) + 1e-300
-            np.testing.assert_array_less(np.abs(value - ref) / scale, 1e-12, err_msg=key)
+            # in float64 (a float32 column's range plus 1e-300 would round to 0, and 0 / 0 is
+            # NaN); a float32 array (the observations) may round a last bit the other way
+            tolerance = 1e-12 if ref.dtype == np.float64 else 2.0**-22
+            ref64, value64 = ref.astype(np.float64), value.astype(np.float64)
+            scale = np.abs(ref64).max(axis=0) + 1e-300
+            np.testing.assert_array_less(np.abs(value64 - ref64) / scale, tolerance, err_msg=key)
 
 
 if __name__ == "__main__":

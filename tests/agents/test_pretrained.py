@@ -14,7 +14,10 @@ from agents.learning.checkpoint import CheckpointPolicy, numpy_actor
 
 PRETRAINED = Path(__file__).resolve().parents[2] / "pretrained"
 #: per track: the suite's mean peak abs(R) of its shipped policy (README, "Results")
-SUITE_MEAN_PEAK = {"causal": 0.6825987017564883}
+SUITE_MEAN_PEAK = {"causal": 0.68259870}
+#: the float32 network's actions differ between CPUs' BLAS kernels in their last bits, which moves
+#: the suite figure by about 5e-9 (measured on two machines): far below any difference of policies
+FIGURE_TOLERANCE = 1e-7
 
 
 def test_the_shipped_policies_are_small() -> None:
@@ -28,7 +31,7 @@ def test_a_shipped_policy_scores_its_figure_inside_the_physics(track: str) -> No
     policy = CheckpointPolicy(PRETRAINED / track)  # no pickle: the safe loader's default
     results = evaluate([policy], EVAL_SUITE, policy.env_kwargs)
     (row,) = summarise(results)
-    assert row["mean_peak_R"] == pytest.approx(SUITE_MEAN_PEAK[track], abs=1e-9)
+    assert row["mean_peak_R"] == pytest.approx(SUITE_MEAN_PEAK[track], abs=FIGURE_TOLERANCE)
     # inside the physics: no relief valve opens, no bump stop is touched, nothing before onset
     assert row["relief_steps"] == 0 and row["violation_episodes"] == 0
     assert max(r.lean_before_onset_deg for r in results) == 0.0
@@ -61,6 +64,8 @@ def test_the_numpy_actor_is_sb3s_deterministic_predict(activation: str) -> None:
     actor = numpy_actor(model)
     assert actor is not None
     got = actor(obs)
-    np.testing.assert_allclose(got, expected, rtol=0, atol=2e-6)
+    # float32 both ways, summed in different orders (numpy's and torch's kernels): weights of 0.7
+    # over 32 inputs put the last bits of a pre-activation of a few units at about 3e-6
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-5)
     assert (np.abs(expected) == 1.0).any() and (np.abs(expected) < 1.0).any()
     assert numpy_actor(SAC("MlpPolicy", env, seed=0)) is None  # squashed: SB3's own predict

@@ -43,6 +43,26 @@ TruckRollPreview-v0:
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
 
+# the three-axle truck on a rough road (TruckRollTandem-v0): a residual on its LQR-FF (the
+# suite's baseline: six currents), on the env's reward (w_c = 0.02 s^4/m^2 unless --env-kwargs
+# reward_weights:"{'comfort': ...}" sets another trade)
+TruckRollTandem-v0:
+  n_timesteps: 500000
+  policy: MlpPolicy
+  n_envs: 64
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  env_wrapper:
+    - agents.residual.ResidualWrapper: {base: lqr_ff, scale: 0.3}
+  n_steps: 128
+  batch_size: 2048
+  n_epochs: 10
+  learning_rate: 0.0003
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.5)"
+
 default:
   n_timesteps: 1000000
   policy: MlpPolicy

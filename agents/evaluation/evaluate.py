@@ -549,6 +549,10 @@ def evaluate_paths(
                          f"({', '.join(names)})")  # fmt: skip
     checkpoints = [CheckpointPolicy(p, device=device, env_kwargs=env_kwargs, trusted=trusted,
                                     model=model) for p in paths]  # fmt: skip
+    tandem = [c.name for c in checkpoints if c.env_id != "TruckRoll-v0"]
+    if tandem:
+        raise ValueError(f"{', '.join(tandem)}: trained on TruckRollTandem-v0, which has its own "
+                         f"suite: python -m agents.evaluation.tandem suite --runs ...")  # fmt: skip
     policies: list[BasePolicy | str] = [*checkpoints, *baselines]
     results = evaluate(policies, selected, env_kwargs, progress=progress, jobs=jobs)
     rows = summarise(results)

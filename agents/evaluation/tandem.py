@@ -1,7 +1,7 @@
 """TruckRollTandem-v0's baselines on a fixed suite, and the trade-off of its linear controllers.
 
-    python -m agents.evaluation.tandem suite [--cases dlc_80_C ...] [--out DIR]
-    python -m agents.evaluation.tandem pareto --out DIR [--comfort-weights 0 0.02 ...]
+    python -m agents.evaluation.tandem suite [--runs RUN ...] [--cases dlc_80_C ...] [--out DIR]
+    python -m agents.evaluation.tandem pareto --out DIR [--runs RUN ...] [--comfort-weights 0 0.02 ...]
     python -m agents.evaluation.tandem tune
 
 **The suite** (:data:`TANDEM_SUITE`): the double lane change at 60 and 80 km/h and the fishhook
@@ -25,10 +25,18 @@ actuators: the env made with ``actuated=False``), ``zero`` (valves closed), ``lq
 (:mod:`agents.controllers.tandem_lqr`, designed at :data:`DESIGN_CURRENT_WEIGHT`, the rest the
 env's reward weights).
 
+**Trained policies** (``--runs``): run folders or model zips of ``train.py --env
+TruckRollTandem-v0`` (:class:`agents.learning.checkpoint.CheckpointPolicy`, its best model unless
+``--model final``), each in the env it was trained with (its interface arguments), on the same
+episodes. Runs of one configuration trained with different seeds (:mod:`agents.evaluation.seeds`'
+grouping) get a row of their own: the mean over the seeds of the mean peak and of the mean
+``a_v``, each with its 95 % percentile bootstrap interval over the seeds (whole seeds drawn).
+
 **The Pareto front** (``pareto``): each linear controller over the comfort weight ``w_c`` (the
 rollover weight ``w_R`` 1, the current weight :data:`DESIGN_CURRENT_WEIGHT`), its mean peak
 ``|R|`` against its mean ``a_v`` on the suite, with passive and closed valves beside them:
-``tandem_pareto.png`` and ``pareto.json`` in ``--out``.
+``tandem_pareto.png`` and ``pareto.json`` in ``--out``; ``--runs`` adds the trained policies, one
+point per seed group, labelled with the reward's comfort weight they trained on.
 
 **Tuning** (``tune``): the current weight of the default designs, on the suite's cases at
 training seeds (:data:`TUNING_SEED_BASE`), never on the suite's.
@@ -178,6 +186,96 @@ def evaluate_policy(name: str, cases: Sequence[Case], **weights: float | None) -
             **summarise(episodes)}  # fmt: skip
 
 
+def evaluate_checkpoint(path: str, cases: Sequence[Case], model: str = "best",
+                        trusted: bool = False) -> dict[str, Any]:  # fmt: skip
+    """A trained policy (run folder or zip of ``TruckRollTandem-v0``) on ``cases``, in the env it
+    was trained with: its episodes and their summary.
+
+    :raises ValueError: a checkpoint that is not a TruckRollTandem-v0 policy, or unreadable.
+    """
+    from agents.learning.checkpoint import CheckpointPolicy
+
+    policy = CheckpointPolicy(path, trusted=trusted, model=model)
+    if policy.env_id != ENV_ID:
+        raise ValueError(f"{policy.name}: trained on {policy.env_id}, not {ENV_ID} (its suite is "
+                         f"python -m agents.evaluation)")  # fmt: skip
+    env = gym.make(ENV_ID, **policy.env_kwargs)
+    episodes = [run_case(env, policy, case) for case in cases]
+    env.close()
+    config = policy.files.config
+    weights = (config.get("env_kwargs") or {}).get("reward_weights")
+    return {"policy": policy.name, "weights": _trained_weights_label(weights),
+            "comfort": _trained_comfort(weights), "episodes": episodes, "checkpoint": policy,
+            **summarise(episodes)}  # fmt: skip
+
+
+def _trained_comfort(weights: Any) -> float:
+    from truckroll_env.tandem.reward import TandemRewardWeights
+
+    if isinstance(weights, dict) and "comfort" in weights:
+        return float(weights["comfort"])
+    return float(TandemRewardWeights().comfort)
+
+
+def _trained_weights_label(weights: Any) -> str:
+    return f"trained w_c={_trained_comfort(weights):g}"
+
+
+def seed_groups(rows: Sequence[dict[str, Any]], n_resamples: int = 2000,
+                seed: int = 0) -> list[dict[str, Any]]:  # fmt: skip
+    """The trained rows grouped by configuration (their seeds apart), each group's mean peak and
+    mean ``a_v`` over its seeds with 95 % percentile bootstrap intervals (whole seeds drawn,
+    :func:`agents.evaluation.seeds.bootstrap_seed_scores`; no interval for one seed)."""
+    from agents.evaluation.seeds import (
+        CONFIDENCE,
+        bootstrap_seed_scores,
+        config_key,
+        group_name,
+        run_info,
+    )
+
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault(group_name(config_key(run_info(row["checkpoint"]))), []).append(row)
+    out = []
+    tail = 100 * (1 - CONFIDENCE) / 2
+    for members in groups.values():
+        stats: dict[str, Any] = {"policy": f"{members[0]['policy']} ({len(members)} seeds)",
+                                 "weights": members[0]["weights"], "seeds": len(members),
+                                 "comfort": members[0]["comfort"],
+                                 "members": [m["policy"] for m in members]}  # fmt: skip
+        for metric in ("peak_R", "a_v"):
+            cells = np.array([[[e[metric]] for e in m["episodes"]] for m in members])
+            stats[metric] = float(cells.mean(axis=(1, 2)).mean())
+            if len(members) > 1:
+                boot = bootstrap_seed_scores(cells, n_resamples, seed).mean(axis=1)
+                lo, hi = np.percentile(boot, [tail, 100 - tail])
+                stats[f"{metric}_ci"] = (float(lo), float(hi))
+            else:
+                stats[f"{metric}_ci"] = (float("nan"), float("nan"))
+        for key in ("relief_steps", "stop_steps", "rollovers"):
+            stats[key] = int(sum(m[key] for m in members))
+        stats["return"] = float(np.mean([m["return"] for m in members]))
+        out.append(stats)
+    return out
+
+
+def seeds_table(groups: Sequence[dict[str, Any]]) -> str:
+    """A markdown table of the seed groups: mean [95 % interval] of peak and ``a_v``."""
+    lines = ["| trained policy | reward | seeds | mean peak abs(R) [95 % CI] | mean a_v m/s^2 "
+             "[95 % CI] | relief steps | stop steps | rollovers |",
+             "|---|---|--:|--:|--:|--:|--:|--:|"]  # fmt: skip
+    for g in groups:
+        cells = []
+        for metric, digits in (("peak_R", 4), ("a_v", 3)):
+            lo, hi = g[f"{metric}_ci"]
+            ci = "" if np.isnan(lo) else f" [{lo:.{digits}f}, {hi:.{digits}f}]"
+            cells.append(f"{g[metric]:.{digits}f}{ci}")
+        lines.append(f"| {g['policy']} | {g['weights']} | {g['seeds']} | {cells[0]} | {cells[1]} | "
+                     f"{g['relief_steps']} | {g['stop_steps']} | {g['rollovers']} |")  # fmt: skip
+    return "\n".join(lines)
+
+
 def _weights_label(name: str, policy: Any) -> str:
     w = getattr(policy, "weights", None)
     if w is None:
@@ -220,6 +318,18 @@ def run_suite(cases: Sequence[Case], names: Sequence[str] = tuple(TANDEM_BASELIN
     return [evaluate_policy(name, cases) for name in names]
 
 
+def compare_run(path: str, out: Path | None = None, model: str = "best") -> list[dict[str, Any]]:
+    """A trained policy beside every tandem baseline on the suite (``train.py``'s closing
+    comparison): the table printed, and ``suite.json`` written to ``out``."""
+    rows = [evaluate_checkpoint(path, TANDEM_SUITE, model), *run_suite(TANDEM_SUITE)]
+    print(f"TruckRollTandem-v0 suite: {len(TANDEM_SUITE)} cases")
+    print(table(rows))
+    if out is not None:
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "suite.json").write_text(json.dumps(_strip(rows), indent=2))
+    return rows
+
+
 def run_pareto(cases: Sequence[Case], comfort_weights: Sequence[float],
                current: float = DESIGN_CURRENT_WEIGHT) -> dict[str, Any]:  # fmt: skip
     """The linear controllers over the comfort weight, passive and closed valves beside them."""
@@ -247,6 +357,18 @@ def plot_pareto(result: dict[str, Any], path: Path) -> None:
         for r, xi, yi in zip(rows, x, y, strict=True):
             w_c = r["weights"].split("w_c=")[1].split()[0]
             ax.annotate(w_c, (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    trained = sorted(result.get("trained") or [], key=lambda g: g["comfort"])
+    if trained:  # one point per seed group, its intervals over the seeds as error bars
+        x = np.array([g["a_v"] for g in trained])
+        y = np.array([g["peak_R"] for g in trained])
+        xerr = np.array([[g["a_v"] - g["a_v_ci"][0], g["a_v_ci"][1] - g["a_v"]] for g in trained]).T
+        yerr = np.array([[g["peak_R"] - g["peak_R_ci"][0], g["peak_R_ci"][1] - g["peak_R"]]
+                         for g in trained]).T  # fmt: skip
+        ax.errorbar(x, y, xerr=np.nan_to_num(xerr), yerr=np.nan_to_num(yerr), marker="D",
+                    capsize=3, label="trained (reward's w_c; 95 % CI over seeds)")  # fmt: skip
+        for g, xi, yi in zip(trained, x, y, strict=True):
+            ax.annotate(f"{g['comfort']:g}", (xi, yi), textcoords="offset points",
+                        xytext=(4, -10), fontsize=7)  # fmt: skip
     for ref, marker in zip(result["references"], ("^", "v"), strict=True):
         label = {"passive": "passive (no actuators)", "zero": "closed valves"}[ref["policy"]]
         ax.plot([ref["a_v"]], [ref["peak_R"]], marker=marker, ls="none", ms=9, label=label)
@@ -270,7 +392,8 @@ def pareto_table(result: dict[str, Any]) -> str:
 
 
 def _strip(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    return [dict(r) for r in rows]
+    """The rows as JSON takes them (a trained row's policy object left out)."""
+    return [{k: v for k, v in r.items() if k != "checkpoint"} for r in rows]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -282,6 +405,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p_suite.add_argument("--cases", nargs="*", default=None)
     p_suite.add_argument("--baselines", nargs="*", default=list(TANDEM_BASELINES))
     p_suite.add_argument("--out", type=Path, default=None, help="folder for suite.json")
+    p_suite.add_argument("--runs", nargs="*", default=[], metavar="RUN",
+                         help="trained policies (run folders or model zips of TruckRollTandem-v0)")
+    p_suite.add_argument("--model", choices=("best", "final"), default="best",
+                         help="of a run folder: its best or its final model")
     p_par = sub.add_parser("pareto", help="the linear controllers over the comfort weight")
     p_par.add_argument("--out", type=Path, required=True,
                        help="folder for tandem_pareto.png and pareto.json")
@@ -290,25 +417,40 @@ def main(argv: Sequence[str] | None = None) -> int:
                        default=list(PARETO_COMFORT_WEIGHTS), help="w_c values (s^4/m^2)")
     p_par.add_argument("--current", type=float, default=DESIGN_CURRENT_WEIGHT,
                        help="the designs' current weight w_i")
+    p_par.add_argument("--runs", nargs="*", default=[], metavar="RUN",
+                       help="trained policies to add (one point per seed group)")
+    p_par.add_argument("--model", choices=("best", "final"), default="best")
     sub.add_parser("tune", help="the default designs' current weight, on training seeds")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     try:
         if args.command == "suite":
             cases = select_cases(args.cases)
-            rows = run_suite(cases, args.baselines)
+            trained = [evaluate_checkpoint(r, cases, args.model) for r in args.runs]
+            rows = [*trained, *run_suite(cases, args.baselines)]
             print(f"{len(cases)} cases (seeds {sorted({c.seed for c in cases})})")
             print(table(rows))
             print()
             print("peak max_i |R_i| / a_v (m/s^2) per case:")
             print(case_table(rows))
+            groups = seed_groups(trained)
+            if groups:
+                print()
+                print("trained policies over their seeds (95 % bootstrap intervals):")
+                print(seeds_table(groups))
             if args.out is not None:
                 args.out.mkdir(parents=True, exist_ok=True)
                 (args.out / "suite.json").write_text(json.dumps(_strip(rows), indent=2))
+                (args.out / "seeds.json").write_text(json.dumps(groups, indent=2))
         elif args.command == "pareto":
             cases = select_cases(args.cases)
             result = run_pareto(cases, args.comfort_weights, args.current)
+            trained = [evaluate_checkpoint(r, cases, args.model) for r in args.runs]
+            result["trained"] = seed_groups(trained)
             print(pareto_table(result))
+            if result["trained"]:
+                print()
+                print(seeds_table(result["trained"]))
             args.out.mkdir(parents=True, exist_ok=True)
             plot_pareto(result, args.out / "tandem_pareto.png")
             (args.out / "pareto.json").write_text(json.dumps(result, indent=2))

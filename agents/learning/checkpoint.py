@@ -35,6 +35,7 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
+from truckroll_env import TANDEM_ENV_ID
 from agents.controllers.policy import BasePolicy
 from agents.controllers.registry import make_baseline
 from agents.learning.formats import TRUST_FLAG, read_model_data
@@ -59,6 +60,10 @@ INTERFACE_KWARGS = ("action_mode", "observation", "sensor_noise", "steering_prev
 #: seed paper's linearised valve run on the orifice law it linearises), as the linear controllers
 #: and the MPC designed on the linear model are run on either law
 TRANSFER_KWARGS = ("valve_flow", "valve_substeps")
+#: env arguments that shape only the training signal: neither the plant nor what the policy sees
+#: (a policy trained on another reward weighting is evaluated on the suite's plant as it is; the
+#: suite's metrics do not read the reward)
+REWARD_KWARGS = ("reward_weights",)
 
 #: the rollout's running state in a zip: ``None``, which the next ``learn`` resets (the episode
 #: info windows start empty after a resume: only the ``rollout/ep_*`` logs see it)
@@ -216,12 +221,21 @@ def plant_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in env_kwargs.items() if k not in INTERFACE_KWARGS and k != "randomize"}
 
 
-def _env_defaults() -> dict[str, Any]:
+def _env_defaults(env_id: str = "TruckRoll-v0") -> dict[str, Any]:
     """The env's arguments and their defaults: the fields of its configuration."""
+    if env_id == TANDEM_ENV_ID:
+        from truckroll_env.tandem.simulation import TandemConfig as Config
+    else:
+        from truckroll_env.simulation import EnvConfig as Config
 
-    from truckroll_env.simulation import EnvConfig
+    return {f.name: getattr(Config(), f.name) for f in dataclasses.fields(Config)}
 
-    return {f.name: getattr(EnvConfig(), f.name) for f in dataclasses.fields(EnvConfig)}
+
+def trained_env_id(config: dict[str, Any]) -> str:
+    """The env a run trained on (``config.yml``'s ``args.env_id``; ``TruckRoll-v0`` for a model
+    without a run folder, or a track: the track's own arguments are in its ``env_kwargs``)."""
+    env_id = (config.get("args") or {}).get("env_id") or "TruckRoll-v0"
+    return TANDEM_ENV_ID if env_id == TANDEM_ENV_ID else "TruckRoll-v0"
 
 
 
@@ -256,9 +270,12 @@ class CheckpointPolicy(BasePolicy):
         self.description = describe_run(self.files.config)
         trained_kwargs = dict(self.files.config.get("env_kwargs") or {})
         suite_kwargs = dict(env_kwargs or {})
-        defaults = _env_defaults()
+        #: the env it acts in: ``TruckRoll-v0`` (either track) or ``TruckRollTandem-v0``
+        self.env_id = trained_env_id(self.files.config)
+        defaults = _env_defaults(self.env_id)
         for key in sorted(set(trained_kwargs) | set(suite_kwargs)):
-            if key in INTERFACE_KWARGS or key in TRANSFER_KWARGS or key == "randomize":
+            if (key in INTERFACE_KWARGS or key in TRANSFER_KWARGS or key in REWARD_KWARGS
+                    or key == "randomize"):  # fmt: skip
                 continue
             trained = trained_kwargs.get(key, defaults.get(key))
             evaluated = suite_kwargs.get(key, defaults.get(key))
@@ -271,7 +288,7 @@ class CheckpointPolicy(BasePolicy):
             **suite_kwargs,
             **{k: v for k, v in trained_kwargs.items() if k in INTERFACE_KWARGS},
         }
-        env = gym.make("TruckRoll-v0", **self.env_kwargs)
+        env = gym.make(self.env_id, **self.env_kwargs)
         try:
             _check_spaces(read_model_data(self.files.model), env, self.name)
         except ValueError as exc:

@@ -22,6 +22,7 @@ from typing import Any
 
 import gymnasium as gym
 import torch
+from gymnasium.envs.registration import load_env_creator as load_entry_point
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ProgressBarCallback
 from stable_baselines3.common.monitor import Monitor
@@ -56,7 +57,7 @@ from agents.learning.hyperparams import (
 from agents.learning.residual import ResidualVecEnv
 from agents.learning.run_folder import TENSORBOARD, RunFolder, save_model
 from agents.learning.runtime import _versions, check_env_id, on_sigterm  # noqa: F401  (re-exported)
-from truckroll_env import TRACKS
+from truckroll_env import BATCHED, TANDEM_ENV_ID, TRACKS
 
 VEC_ENVS = ("dummy", "subproc", "batched")
 TRAIN_SEED_OFFSET = 0  # training envs: seed + i; evaluation envs during training: + 5_000
@@ -136,14 +137,13 @@ def make_vec_env(
     except (TypeError, ValueError) as exc:
         raise ValueError(f"bad --env-kwargs {env_kwargs}: {exc}") from None
     if vec_env == "batched":
-        if env_id not in TRACKS:
+        if env_id not in BATCHED:
             raise ValueError(
-                f"--vec-env batched needs a TruckRoll track ({', '.join(TRACKS)}), got {env_id!r}"
+                f"--vec-env batched needs a TruckRoll env ({', '.join(BATCHED)}), got {env_id!r}"
             )
-        from truckroll_env.sb3 import TruckRollSB3VecEnv
-
+        adapter = load_entry_point(BATCHED[env_id][1])
         max_steps = gym.spec(env_id).max_episode_steps
-        venv: VecEnv = TruckRollSB3VecEnv(n_envs, max_episode_steps=max_steps, **env_kwargs)
+        venv: VecEnv = adapter(n_envs, max_episode_steps=max_steps, **env_kwargs)
         venv = VecMonitor(venv)
     else:
 
@@ -347,7 +347,11 @@ def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
         if not run.best_model.exists():  # no evaluation ran: the final is the best
             save_model(model, run.best_model)
     _close(venv, eval_env)
-    if spec.final_evaluation and not interrupted:
+    if spec.final_evaluation and not interrupted and spec.env_id == TANDEM_ENV_ID:
+        from agents.evaluation.tandem import compare_run
+
+        compare_run(str(run.path), run.evaluation)
+    elif spec.final_evaluation and not interrupted:
         # every baseline but the MPCs (half a minute of QPs): `python -m agents.evaluation RUN` adds them
         evaluate_paths([str(run.path)], out=run.evaluation, plot_cases=["dlc_80"],
                        baselines=QUICK_BASELINES, env_kwargs=plant_kwargs(env_kwargs),

@@ -54,7 +54,7 @@ def test_the_api_refuses_them_too() -> None:
         (["--hyperparams", "no_such_key:1"], "bad hyperparameter for sac"),
         (["-i", "no/such/run"], "checkpoint 'no/such/run' not found (-i)"),
         (["--env", "NoSuchEnv-v0"], "unknown env id 'NoSuchEnv-v0' (--env)"),
-        (["--env", "Pendulum-v1"], "--vec-env batched needs a TruckRoll track (TruckRoll-v0, TruckRollPreview-v0), got 'Pendulum-v1'"),
+        (["--env", "Pendulum-v1"], "--vec-env batched needs a TruckRoll env (TruckRoll-v0, TruckRollPreview-v0, TruckRollTandem-v0), got 'Pendulum-v1'"),
         (["--hyperparams", "residual:{'base': 'pid'}"], "unknown baseline"),
     ],
 )

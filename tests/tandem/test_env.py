@@ -334,7 +334,8 @@ def test_every_argument_is_in_the_docstring_table_and_bad_ones_name_themselves()
            ({"valve_substeps": 6}, "valve_substeps must be None"),
            ({"action_mode": "common"}, "unknown action_mode 'common'"),
            ({"actuators": (1, 2, 3)}, "actuators must be None"),
-           ({"reward_weights": {}}, "reward_weights must be a TandemRewardWeights"),
+           ({"reward_weights": 0.5}, "reward_weights must be a TandemRewardWeights"),
+           ({"reward_weights": {"comfrot": 0.1}}, "unknown reward_weights field 'comfrot'"),
            ({"speed_range_kmh": (5, 60)}, "speed_range_kmh must be"),
            ({"manoeuvres": ()}, "manoeuvres must be a non-empty sequence"),
            ({"render_mode": "human"}, "render_mode"), ({"nope": 1}, "unknown TruckRollTandem argument nope")]  # fmt: skip
@@ -349,3 +350,11 @@ def test_every_argument_is_in_the_docstring_table_and_bad_ones_name_themselves()
             env.reset(seed=0, options=options)
     assert env.observation_names == observation_names(env.config)
     assert len(env.observation_names) == 44
+
+
+def test_reward_weights_may_be_given_as_the_fields_to_change() -> None:
+    from truckroll_env.tandem.reward import TandemRewardWeights
+
+    weights = TruckRollTandemEnv(reward_weights={"comfort": 0.05}).config.reward_weights
+    assert weights == TandemRewardWeights(comfort=0.05)
+    assert weights.load_transfer == TandemRewardWeights().load_transfer

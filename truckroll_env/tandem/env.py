@@ -161,7 +161,7 @@ class TruckRollTandemEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``actuators`` | None | three ``ActuatorParams`` (front, rear 1, rear 2), one relief setting and current range; None: sized for the truck (``docs/tandem.md`` s.2) |
     | ``bars`` | True | keep the passive anti-roll bars (False: the hydraulic pairs alone hold roll) |
     | ``actuated`` | True | False: the passive truck, no actuators (the action is ignored) |
-    | ``reward_weights`` | ``TandemRewardWeights()`` | cost weights ``w_R, w_c, w_s, w_i, w_v`` and the constraint cost's |
+    | ``reward_weights`` | ``TandemRewardWeights()`` | cost weights ``w_R, w_c, w_s, w_i, w_v`` and the constraint cost's; or a mapping of the fields to change (``{"comfort": 0.05}``, as ``--env-kwargs`` and a yml write it) |
     | ``action_mode`` | ``"independent"`` | or ``"antisymmetric"`` (one current per axle) |
     | ``manoeuvres`` | all six | names drawn from at reset |
     | ``speed_range_kmh`` | (60, 100) | speed range drawn from at reset (km/h), inside 10-150 |

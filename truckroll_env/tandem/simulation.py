@@ -390,6 +390,14 @@ def tandem_config_from_kwargs(**kwargs: Any) -> TandemConfig:
     for key in ("truck", "reward_weights"):
         if key in kwargs and kwargs[key] is None:
             del kwargs[key]
+    weights = kwargs.get("reward_weights")
+    if isinstance(weights, Mapping):  # the fields to change, as a yml or --env-kwargs writes them
+        fields = {f.name for f in dataclasses.fields(TandemRewardWeights)}
+        unknown = sorted(set(weights) - fields)
+        if unknown:
+            raise ValueError(f"unknown reward_weights field {', '.join(map(repr, unknown))}; "
+                             f"valid: {', '.join(sorted(fields))}")  # fmt: skip
+        kwargs["reward_weights"] = TandemRewardWeights(**dict(weights))
     return TandemConfig(**kwargs)
 
 

@@ -7,10 +7,12 @@ process right after its reference, so that both see the same machine load:
 
 * single env: ``gymnasium.make("TruckRoll-v0")`` with its defaults (wrappers, info and all)
   against ``gymnasium.make("CartPole-v1")``, random actions, every reset included;
-* batched env at N = 4096, speeds drawn as in training, random actions and every reset included,
-  and at zero current without a time limit (only lift-offs end episodes: mostly stepping),
-  against the product of the same N rows with one shared step matrix (the floor of any batched
-  step);
+* batched env at N = 4096, speeds drawn as in training, random actions and every reset included
+  (full-range currents, which keep relief valves opening, and small ones, +-0.1, which seldom
+  open them: the share of truck-steps with a relief valve open is printed beside), and at zero
+  current without a time limit (only lift-offs end episodes: mostly stepping), against the
+  product of the same N rows with one shared step matrix (the floor of any batched step);
+* the batched TruckRollTandem-v0 at N = 256, small random currents, every reset (and its lead-in);
 * the SB3 adapter against the raw batched env (N = 4096);
 * SB3's PPO (training included) on the adapter with 16 and 256 trucks against PPO on a
   ``DummyVecEnv`` of 16 single envs;
@@ -66,24 +68,45 @@ def single_rate(env_id: str, seconds: float) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def batched_rate(seconds: float, with_resets: bool = True) -> float:
-    """Truck-steps per second of the batched env (N = 4096), random actions and every reset;
-    ``with_resets=False``: zero current and no time limit, so that only lift-offs end episodes
-    (about a third of them at zero current): mostly stepping."""
+#: the share of truck-steps with a relief valve open in the last :func:`batched_rate` run
+RELIEF_SHARE: dict[str, float] = {}
+
+
+def batched_rate(seconds: float, with_resets: bool = True, amplitude: float = 1.0) -> float:
+    """Truck-steps per second of the batched env (N = 4096), random actions (uniform within
+    ``+-amplitude``) and every reset; ``with_resets=False``: zero current and no time limit, so
+    that only lift-offs end episodes (about a third of them at zero current): mostly stepping.
+    The share of truck-steps with a relief valve open is left in :data:`RELIEF_SHARE`."""
     from truckroll_env.vector import TruckRollVectorEnv
 
     venv = TruckRollVectorEnv(BATCH, max_episode_steps=None if not with_resets else "episode")
     venv.reset(seed=0)
     rng = np.random.default_rng(0)
     if with_resets:
-        actions = rng.uniform(-1, 1, (16, BATCH, 4)).astype(np.float32)
+        actions = rng.uniform(-amplitude, amplitude, (16, BATCH, 4)).astype(np.float32)
     else:
         actions = np.zeros((16, BATCH, 4), np.float32)
+    steps, relieved, start = 0, 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        relieved += int(venv.step(actions[steps % 16])[4]["relief_active"].sum())
+        steps += 1
+    RELIEF_SHARE[f"{with_resets}, {amplitude}"] = relieved / (steps * BATCH)
+    return steps * BATCH / (time.perf_counter() - start)
+
+
+def tandem_rate(seconds: float, n: int = 256) -> float:
+    """Truck-steps per second of the batched TruckRollTandem-v0 (``n`` trucks, small random
+    currents, every reset: each new episode's 10 s lead-in on its road included)."""
+    from truckroll_env.tandem.vector import TruckRollTandemVectorEnv
+
+    venv = TruckRollTandemVectorEnv(n)
+    venv.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-0.1, 0.1, (16, n, 6)).astype(np.float32)
     steps, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
         venv.step(actions[steps % 16])
         steps += 1
-    return steps * BATCH / (time.perf_counter() - start)
+    return steps * n / (time.perf_counter() - start)
 
 
 def shared_product_rate(seconds: float) -> float:
@@ -246,10 +269,20 @@ def main(argv: list[str] | None = None) -> int:
     shared = _median_rate(shared_product_rate, r, s)
     batched = _median_rate(lambda t: batched_rate(t, with_resets=True), r, s)
     stepping = _median_rate(lambda t: batched_rate(t, with_resets=False), r, s)
+    small = _median_rate(lambda t: batched_rate(t, with_resets=True, amplitude=0.1), r, s)
+    share = RELIEF_SHARE
     rows.append((f"batched env, N = {BATCH}, random actions, resets", batched, "truck-steps/s",
-                 batched / shared, f"shared-matrix product {shared:,.0f} rows/s"))  # fmt: skip
+                 batched / shared, f"shared-matrix product {shared:,.0f} rows/s; relief valve "
+                 f"open in {100 * share['True, 1.0']:.0f} % of truck-steps"))  # fmt: skip
+    rows.append((f"batched env, N = {BATCH}, small random actions (+-0.1), resets", small,
+                 "truck-steps/s", small / shared, f"same product; relief in "
+                 f"{100 * share['True, 0.1']:.1f} %"))  # fmt: skip
     rows.append((f"batched env, N = {BATCH}, zero current (fewer episode ends)", stepping,
                  "truck-steps/s", stepping / shared, "same product"))  # fmt: skip
+    log("batched TruckRollTandem-v0 ...")
+    tandem = _median_rate(tandem_rate, r, s)
+    rows.append(("batched TruckRollTandem-v0, N = 256, small random actions, resets", tandem,
+                 "truck-steps/s", tandem / shared, "two-axle shared-matrix product"))  # fmt: skip
     log("SB3 adapter vs the batched env ...")
     adapter = _median_rate(sb3_adapter_rate, r, s)
     raw = _median_rate(lambda t: batched_rate(t, with_resets=True), r, s)

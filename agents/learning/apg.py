@@ -267,9 +267,14 @@ def train_apg(spec: Any) -> Any:
         seed, evaluation (``eval_freq`` steps, ``eval_episodes`` validation episodes), folders,
         hyperparameters and env arguments.
     """
-    from agents.evaluation.evaluate import QUICK_BASELINES, evaluate_paths, progress_wanted
-    from agents.learning.checkpoint import plant_kwargs
-    from agents.learning.runtime import _versions, check_env_id, on_sigterm
+    from agents.evaluation.evaluate import progress_wanted
+    from agents.learning.runtime import (
+        _versions,
+        check_env_id,
+        closing_comparison,
+        on_sigterm,
+        save_final,
+    )
 
     torch.set_num_threads(max(spec.threads, 1))
     if spec.trained_agent:
@@ -402,10 +407,7 @@ def train_apg(spec: Any) -> Any:
     with on_sigterm(signal.SIG_IGN):
         model.num_timesteps = (iteration + 1) * steps_per_batch if not interrupted else \
             iteration * steps_per_batch  # fmt: skip
-        final = run.final_model(spec.env_id)
-        save_model(model, final)
-        if not run.best_model.exists():
-            save_model(model, run.best_model)
+        final = save_final(run, model, spec.env_id)
         if log:  # SB3's evaluations.npz layout, the validation peaks as its results
             run.write_evaluations(timesteps=np.array([r[0] for r in log]),
                                   results=np.array([[r[1]] for r in log]),
@@ -415,7 +417,5 @@ def train_apg(spec: Any) -> Any:
         print(f"saved {final} after {model.num_timesteps} steps "
               f"({time.perf_counter() - t0:.0f} s of training)")
     if spec.final_evaluation and not interrupted:
-        evaluate_paths([str(run.path)], out=run.evaluation, plot_cases=["dlc_80"],
-                       baselines=QUICK_BASELINES, env_kwargs=plant_kwargs(env_kwargs),
-                       progress=progress_wanted(spec.progress, sys.stderr))  # fmt: skip
+        closing_comparison(run, spec.env_id, env_kwargs, spec.progress)
     return run.path

@@ -35,7 +35,6 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
-from truckroll_env import TANDEM_ENV_ID
 from agents.controllers.policy import BasePolicy
 from agents.controllers.registry import make_baseline
 from agents.learning.formats import TRUST_FLAG, read_model_data
@@ -50,6 +49,7 @@ from agents.learning.run_folder import (
     stats_for,
     vecnormalize_path,
 )
+from truckroll_env import TANDEM_ENV_ID
 
 #: env arguments that set the policy's interface (``reward``: the peak reward's observed running
 #: peak; the suite's metric does not depend on the reward); the rest (the plant) must match

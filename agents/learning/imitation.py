@@ -418,9 +418,14 @@ def train_imitation(spec: Any) -> Any:
         steps have passed since the last evaluation, and after the last round; never with either
         0), folders, hyperparameters and env arguments.
     """
-    from agents.evaluation.evaluate import QUICK_BASELINES, evaluate_paths, progress_wanted
-    from agents.learning.checkpoint import plant_kwargs
-    from agents.learning.runtime import _versions, check_env_id, on_sigterm
+    from agents.evaluation.evaluate import progress_wanted
+    from agents.learning.runtime import (
+        _versions,
+        check_env_id,
+        closing_comparison,
+        on_sigterm,
+        save_final,
+    )
 
     torch.set_num_threads(max(spec.threads, 1))
     if spec.algo not in ALGOS:
@@ -588,10 +593,7 @@ def train_imitation(spec: Any) -> Any:
             bar.close()
     with on_sigterm(signal.SIG_IGN):
         model.num_timesteps = labelled
-        final = run.final_model(spec.env_id)
-        save_model(model, final)
-        if not run.best_model.exists():
-            save_model(model, run.best_model)
+        final = save_final(run, model, spec.env_id)
         if log:  # SB3's evaluations.npz layout, the validation peaks as its results
             run.write_evaluations(timesteps=np.array([r[0] for r in log]),
                                   results=np.array([[r[1]] for r in log]),
@@ -602,7 +604,5 @@ def train_imitation(spec: Any) -> Any:
         print(f"saved {final} after {done_rounds} of {rounds} rounds, {labelled} labelled steps "
               f"({time.perf_counter() - t0:.0f} s of training)")
     if spec.final_evaluation and not interrupted:
-        evaluate_paths([str(run.path)], out=run.evaluation, plot_cases=["dlc_80"],
-                       baselines=QUICK_BASELINES, env_kwargs=plant_kwargs(env_kwargs),
-                       progress=progress_wanted(spec.progress, sys.stderr))  # fmt: skip
+        closing_comparison(run, spec.env_id, env_kwargs, spec.progress)
     return run.path

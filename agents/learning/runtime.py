@@ -1,6 +1,7 @@
 """What every learner's run needs, whatever it learns with: the env id's check, a clean stop on
-SIGTERM, and the versions a run records (``agents.learning.training`` and ``agents.learning.apg``
-both import them from here, so that neither imports the other)."""
+SIGTERM, the versions a run records, the final save and the closing comparison
+(``agents.learning.training``, ``agents.learning.apg`` and ``agents.learning.imitation`` all import
+them from here, so that none imports another)."""
 
 from __future__ import annotations
 
@@ -59,3 +60,41 @@ def _versions() -> dict[str, str]:
     }
 
 
+
+
+def save_final(run: Any, model: Any, env_id: str, replay_buffer: bool = False) -> Any:
+    """The end of every learner's run: the final model saved (``<env_id>.zip``, with its
+    statistics, and its replay buffer if asked), and saved as ``best_model.zip`` too when no
+    evaluation chose one. Returns the final model's path.
+
+    :param run: the :class:`~agents.learning.run_folder.RunFolder`.
+    """
+    from agents.learning.run_folder import save_model
+
+    final = run.final_model(env_id)
+    save_model(model, final, replay_buffer=replay_buffer)
+    if not run.best_model.exists():  # no evaluation ran: the final is the best
+        save_model(model, run.best_model)
+    return final
+
+
+def closing_comparison(run: Any, env_id: str, env_kwargs: dict[str, Any],
+                       progress: bool | None) -> None:  # fmt: skip
+    """Every learner's closing comparison of its best model with the baselines on the env's
+    suite: ``TruckRoll-v0``'s (every baseline but the MPCs, half a minute of QPs that
+    ``python -m agents.evaluation RUN`` adds; on every core), or ``TruckRollTandem-v0``'s
+    (:func:`agents.evaluation.tandem.compare_run`), written to the run's evaluation folder.
+
+    :param run: the :class:`~agents.learning.run_folder.RunFolder`.
+    """
+    if env_id == truckroll_env.TANDEM_ENV_ID:
+        from agents.evaluation.tandem import compare_run
+
+        compare_run(str(run.path), run.evaluation)
+        return
+    from agents.evaluation.evaluate import QUICK_BASELINES, evaluate_paths, progress_wanted
+    from agents.learning.checkpoint import plant_kwargs
+
+    evaluate_paths([str(run.path)], out=run.evaluation, plot_cases=["dlc_80"],
+                   baselines=QUICK_BASELINES, env_kwargs=plant_kwargs(dict(env_kwargs)),
+                   progress=progress_wanted(progress, sys.stderr), jobs=None)  # fmt: skip

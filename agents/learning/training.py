@@ -36,7 +36,7 @@ from stable_baselines3.common.vec_env import (
 
 import truckroll_env  # noqa: F401  (registers TruckRoll-v0)
 from agents.controllers.registry import make_baseline
-from agents.evaluation.evaluate import QUICK_BASELINES, evaluate_paths, progress_wanted
+from agents.evaluation.evaluate import progress_wanted
 from agents.learning.callbacks import (
     FreezeActor,
     PeakEvalCallback,
@@ -45,7 +45,7 @@ from agents.learning.callbacks import (
     SaveBest,
     SaveWithStats,
 )
-from agents.learning.checkpoint import load_for_training, plant_kwargs
+from agents.learning.checkpoint import load_for_training
 from agents.learning.hyperparams import (
     ALGOS,
     LEARNERS,
@@ -55,9 +55,15 @@ from agents.learning.hyperparams import (
     parse_value,
 )
 from agents.learning.residual import ResidualVecEnv
-from agents.learning.run_folder import TENSORBOARD, RunFolder, save_model
-from agents.learning.runtime import _versions, check_env_id, on_sigterm  # noqa: F401  (re-exported)
-from truckroll_env import BATCHED, TANDEM_ENV_ID, TRACKS
+from agents.learning.run_folder import TENSORBOARD, RunFolder
+from agents.learning.runtime import (  # noqa: F401  (re-exported)
+    _versions,
+    check_env_id,
+    closing_comparison,
+    on_sigterm,
+    save_final,
+)
+from truckroll_env import BATCHED, TRACKS
 
 VEC_ENVS = ("dummy", "subproc", "batched")
 TRAIN_SEED_OFFSET = 0  # training envs: seed + i; evaluation envs during training: + 5_000
@@ -340,23 +346,12 @@ def train(spec: RunSpec, after_eval: Sequence[BaseCallback] = ()) -> Path:
             progress.pbar.close()
         print("\ninterrupted: saving the model", file=sys.stderr)
     with on_sigterm(signal.SIG_IGN):  # a second SIGTERM must not cut the save short
-        final = run.final_model(spec.env_id)
-        save_model(model, final, replay_buffer=True)
+        final = save_final(run, model, spec.env_id, replay_buffer=True)
         run.write_zoo_stats(spec.env_id, model)
         print(f"saved {final} after {model.num_timesteps} steps")
-        if not run.best_model.exists():  # no evaluation ran: the final is the best
-            save_model(model, run.best_model)
     _close(venv, eval_env)
-    if spec.final_evaluation and not interrupted and spec.env_id == TANDEM_ENV_ID:
-        from agents.evaluation.tandem import compare_run
-
-        compare_run(str(run.path), run.evaluation)
-    elif spec.final_evaluation and not interrupted:
-        # every baseline but the MPCs (half a minute of QPs): `python -m agents.evaluation RUN` adds them
-        evaluate_paths([str(run.path)], out=run.evaluation, plot_cases=["dlc_80"],
-                       baselines=QUICK_BASELINES, env_kwargs=plant_kwargs(env_kwargs),
-                       progress=progress_wanted(spec.progress, sys.stderr),
-                       jobs=None)  # every core  # fmt: skip
+    if spec.final_evaluation and not interrupted:
+        closing_comparison(run, spec.env_id, env_kwargs, spec.progress)
     return run.path
 
 

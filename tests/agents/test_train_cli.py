@@ -156,4 +156,4 @@ assert loaded("agents.learning.training") == [], "evaluate"
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                           env={**os.environ, "OPENBLAS_NUM_THREADS": "1"}, check=False)  # fmt: skip
     assert done.returncode == 0, done.stderr
-    assert training.evaluate_paths.__module__ == "agents.evaluation.evaluate"
+    assert training.closing_comparison.__module__ == "agents.learning.runtime"

@@ -273,11 +273,8 @@ def advance(
     for s in range(tables.substeps):
         if per_substep is not None:
             v = per_substep[s]
-        if excess is not None:  # Heun: the orifice law's inflow at the start and predicted end
-            q0 = xp.where(held == 0, excess(x), 0.0 * held)
-            predicted = _product(xp, x, _with_inflow(xp, v, q0, inflow), T[mode, 0])
-            q = 0.5 * (q0 + xp.where(held == 0, excess(predicted), 0.0 * held))
-            v = _with_inflow(xp, v, q, inflow)
+        if excess is not None:
+            v = _heun_inflow(xp, x, v, held, T[mode, 0], excess, inflow)
         remaining = zero_int + units
         cap = zero_int
         while True:
@@ -335,11 +332,8 @@ def _advance_numpy(x: np.ndarray, v: Any, held: np.ndarray, modes: Callable[...,
     for s in range(tables.substeps):
         if per_substep is not None:
             v = per_substep[s]
-        if excess is not None:  # Heun: the orifice law's inflow at the start and predicted end
-            q0 = np.where(held == 0, excess(x), 0.0 * held)
-            predicted = _product(np, x, _with_inflow(np, v, q0, inflow), T[mode, 0])
-            q = 0.5 * (q0 + np.where(held == 0, excess(predicted), 0.0 * held))
-            v = _with_inflow(np, v, q, inflow)
+        if excess is not None:
+            v = _heun_inflow(np, x, v, held, T[mode, 0], excess, inflow)
         remaining = np.full(n, units, dtype=np.int64)
         cap = np.zeros(n, dtype=np.int64)
         rows = every
@@ -375,6 +369,17 @@ def _advance_numpy(x: np.ndarray, v: Any, held: np.ndarray, modes: Callable[...,
         if excess is not None:
             v = _with_inflow(np, v, 0.0 * held, inflow)
     return x, held, relieved
+
+
+def _heun_inflow(xp: Any, x: Any, v: Any, held: Any, T_whole: Any, excess: Callable[[Any], Any],
+                 inflow: slice) -> Any:  # fmt: skip
+    """The sub-step's inputs with the orifice law's extra inflow by Heun's method: its value at
+    the start and at the predicted end (``T_whole``: each truck's whole-sub-step transition),
+    averaged; none into a held pressure."""
+    q0 = xp.where(held == 0, excess(x), 0.0 * held)
+    predicted = _product(xp, x, _with_inflow(xp, v, q0, inflow), T_whole)
+    q = 0.5 * (q0 + xp.where(held == 0, excess(predicted), 0.0 * held))
+    return _with_inflow(xp, v, q, inflow)
 
 
 def _product(xp: Any, x: Any, v: Any, M: Any) -> Any:

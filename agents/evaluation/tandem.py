@@ -231,6 +231,7 @@ def seed_groups(rows: Sequence[dict[str, Any]], n_resamples: int = 2000,
         bootstrap_seed_scores,
         config_key,
         group_name,
+        group_title,
         run_info,
     )
 
@@ -240,7 +241,8 @@ def seed_groups(rows: Sequence[dict[str, Any]], n_resamples: int = 2000,
     out = []
     tail = 100 * (1 - CONFIDENCE) / 2
     for members in groups.values():
-        stats: dict[str, Any] = {"policy": f"{members[0]['policy']} ({len(members)} seeds)",
+        title = group_title(run_info(members[0]["checkpoint"]))
+        stats: dict[str, Any] = {"policy": f"{title} ({len(members)} seeds)",
                                  "weights": members[0]["weights"], "seeds": len(members),
                                  "comfort": members[0]["comfort"],
                                  "members": [m["policy"] for m in members]}  # fmt: skip

@@ -45,6 +45,27 @@ import numpy as np  # noqa: E402
 import truckroll_env  # noqa: E402, F401  (registers TruckRoll-v0)
 
 BATCH = 4096
+#: untimed steps before a rate is measured: the step tables' relief modes are built on first use
+#: (about 0.5 ms each, 16 per plant and contact mode), which a run of a few steps would time
+WARMUP_SINGLE = 2000
+WARMUP_BATCHED = 20
+#: a batched rate times at least this many steps, whatever ``--seconds`` says
+MIN_STEPS = 10
+
+
+def _timed_steps(step: Callable[[int], Any], seconds: float,
+                 after_warmup: Callable[[], Any] | None = None) -> tuple[int, float]:  # fmt: skip
+    """``step(k)`` for ``WARMUP_BATCHED`` untimed steps (then ``after_warmup()``), then for at
+    least ``seconds`` and ``MIN_STEPS`` steps: the steps timed and their time (s)."""
+    for k in range(WARMUP_BATCHED):
+        step(k)
+    if after_warmup is not None:
+        after_warmup()
+    steps, start = 0, time.perf_counter()
+    while steps < MIN_STEPS or time.perf_counter() - start < seconds:
+        step(steps)
+        steps += 1
+    return steps, time.perf_counter() - start
 
 
 def _median_rate(run: Callable[[float], float], repeats: int, seconds: float) -> float:
@@ -57,6 +78,10 @@ def single_rate(env_id: str, seconds: float) -> float:
     env.reset(seed=0)
     env.action_space.seed(0)
     actions = [env.action_space.sample() for _ in range(4096)]
+    for action in actions[:WARMUP_SINGLE]:  # untimed: the relief modes of the plants met, built
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
     steps, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
         for action in actions[:512]:
@@ -86,12 +111,16 @@ def batched_rate(seconds: float, with_resets: bool = True, amplitude: float = 1.
         actions = rng.uniform(-amplitude, amplitude, (16, BATCH, 4)).astype(np.float32)
     else:
         actions = np.zeros((16, BATCH, 4), np.float32)
-    steps, relieved, start = 0, 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        relieved += int(venv.step(actions[steps % 16])[4]["relief_active"].sum())
-        steps += 1
-    RELIEF_SHARE[f"{with_resets}, {amplitude}"] = relieved / (steps * BATCH)
-    return steps * BATCH / (time.perf_counter() - start)
+    relieved = [0, 0]  # truck-steps with a relief valve open, and all, while timed
+
+    def step(k: int) -> None:
+        opened = int(venv.step(actions[k % 16])[4]["relief_active"].sum())
+        relieved[0], relieved[1] = relieved[0] + opened, relieved[1] + BATCH
+
+    steps, elapsed = _timed_steps(step, seconds, after_warmup=lambda: relieved.__setitem__(
+        slice(None), [0, 0]))  # fmt: skip
+    RELIEF_SHARE[f"{with_resets}, {amplitude}"] = relieved[0] / relieved[1]
+    return steps * BATCH / elapsed
 
 
 def tandem_rate(seconds: float, n: int = 256) -> float:
@@ -102,11 +131,8 @@ def tandem_rate(seconds: float, n: int = 256) -> float:
     venv = TruckRollTandemVectorEnv(n)
     venv.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-0.1, 0.1, (16, n, 6)).astype(np.float32)
-    steps, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        venv.step(actions[steps % 16])
-        steps += 1
-    return steps * n / (time.perf_counter() - start)
+    steps, elapsed = _timed_steps(lambda k: venv.step(actions[k % 16]), seconds)
+    return steps * n / elapsed
 
 
 def shared_product_rate(seconds: float) -> float:
@@ -133,11 +159,8 @@ def sb3_adapter_rate(seconds: float) -> float:
     venv.seed(0)
     venv.reset()
     actions = np.random.default_rng(0).uniform(-1, 1, (16, BATCH, 4)).astype(np.float32)
-    steps, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        venv.step(actions[steps % 16])
-        steps += 1
-    return steps * BATCH / (time.perf_counter() - start)
+    steps, elapsed = _timed_steps(lambda k: venv.step(actions[k % 16]), seconds)
+    return steps * BATCH / elapsed
 
 
 def ppo_rate(kind: str, n_envs: int, timesteps: int) -> float:

@@ -22,6 +22,7 @@ process right after its reference, so that both see the same machine load:
 * memory: the growth of this process over 10,000 randomised resets (MB).
 
 Prints a markdown table and writes the numbers as JSON (default ``benchmarks/results.json``).
+Where a batched step's time goes: ``python -m benchmarks.profile_relief``.
 """
 
 from __future__ import annotations

@@ -366,7 +366,7 @@ def plot_pareto(result: dict[str, Any], path: Path) -> None:
         xerr = np.array([[g["a_v"] - g["a_v_ci"][0], g["a_v_ci"][1] - g["a_v"]] for g in trained]).T
         yerr = np.array([[g["peak_R"] - g["peak_R_ci"][0], g["peak_R_ci"][1] - g["peak_R"]]
                          for g in trained]).T  # fmt: skip
-        ax.errorbar(x, y, xerr=np.nan_to_num(xerr), yerr=np.nan_to_num(yerr), marker="D",
+        ax.errorbar(x, y, xerr=np.nan_to_num(xerr), yerr=np.nan_to_num(yerr), marker="D", ls="none",
                     capsize=3, label="trained (reward's w_c; 95 % CI over seeds)")  # fmt: skip
         for g, xi, yi in zip(trained, x, y, strict=True):
             ax.annotate(f"{g['comfort']:g}", (xi, yi), textcoords="offset points",

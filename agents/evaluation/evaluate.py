@@ -74,8 +74,9 @@ BASELINES = (
     "bound_relaxed",
 )  # fmt: skip
 #: the baselines of train.py's closing comparison: all but the MPCs (their 36 suite episodes take
-#: about 35 s of CPU: docs/mpc.md; `python -m agents.evaluation RUN` adds them)
-QUICK_BASELINES = tuple(b for b in BASELINES if not b.startswith("mpc"))
+#: about 35 s of CPU: docs/mpc.md) and the bounds (since their LPs bound the pressure at every
+#: sub-step instant, 36 LPs take some 45 min on one core); `python -m agents.evaluation RUN` adds them
+QUICK_BASELINES = tuple(b for b in BASELINES if not b.startswith(("mpc", "bound")))
 HISTORY_KEYS = ("t", "delta_f", "R_f", "R_r", "phi", "currents")
 
 

@@ -261,8 +261,7 @@ def advance(
         return _advance_numpy(x, v, held, modes, tables, P_s, excess)
     ints = np.zeros(x.shape[0], dtype=np.int64)
     zero_int = as_array(xp, ints, x)
-    fit, piece = (tables.fit_level, tables.piece) if xp is np else (
-        as_array(xp, tables.fit_level, x), as_array(xp, tables.piece, x))  # fmt: skip
+    fit, piece = as_array(xp, tables.fit_level, x), as_array(xp, tables.piece, x)
     pressure_index, inflow = tables.pressure_index, tables.inflow
     to_state = _pressure_columns(xp, x, pressure_index)
     relieved = (held != 0).any(1)

@@ -60,8 +60,6 @@ def _versions() -> dict[str, str]:
     }
 
 
-
-
 def save_final(run: Any, model: Any, env_id: str, replay_buffer: bool = False) -> Any:
     """The end of every learner's run: the final model saved (``<env_id>.zip``, with its
     statistics, and its replay buffer if asked), and saved as ``best_model.zip`` too when no
@@ -81,8 +79,9 @@ def save_final(run: Any, model: Any, env_id: str, replay_buffer: bool = False) -
 def closing_comparison(run: Any, env_id: str, env_kwargs: dict[str, Any],
                        progress: bool | None) -> None:  # fmt: skip
     """Every learner's closing comparison of its best model with the baselines on the env's
-    suite: ``TruckRoll-v0``'s (every baseline but the MPCs, half a minute of QPs that
-    ``python -m agents.evaluation RUN`` adds; on every core), or ``TruckRollTandem-v0``'s
+    suite: ``TruckRoll-v0``'s (every baseline but the MPCs and the bounds,
+    :data:`~agents.evaluation.evaluate.QUICK_BASELINES`, which ``python -m agents.evaluation RUN``
+    adds; on every core), or ``TruckRollTandem-v0``'s
     (:func:`agents.evaluation.tandem.compare_run`), written to the run's evaluation folder.
 
     :param run: the :class:`~agents.learning.run_folder.RunFolder`.
